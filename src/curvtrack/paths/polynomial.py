@@ -1,0 +1,72 @@
+"""``y = c0 + c1 x + c2 x^2 + ...`` travelled from ``x_start`` to ``x_end``."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from curvtrack.paths.base import DesiredPath
+
+
+class PolynomialPath(DesiredPath):
+    """An explicit polynomial ``y(x)``, the paper's kind of desired path.
+
+    The parameter is ``u = sigma * x`` with ``sigma = sign(x_end - x_start)``, so that ``u``
+    increases in the direction of travel whichever way along x that is.
+    """
+
+    def __init__(
+        self,
+        coefficients: Sequence[float],
+        x_start: float,
+        x_end: float,
+        *,
+        name: str = "polynomial",
+    ) -> None:
+        if len(coefficients) == 0:
+            raise ValueError("`coefficients` must hold at least one value, but got [].")
+        if x_start == x_end:
+            raise ValueError(f"`x_start != x_end` must hold, but got ({x_start=}, {x_end=}).")
+        self.coefficients = tuple(float(c) for c in coefficients)
+        self.x_start, self.x_end = float(x_start), float(x_end)
+        self.sigma = 1.0 if x_end > x_start else -1.0
+        # Coefficients of y, y', y'', y''' highest power first, for Horner's rule.
+        c = list(self.coefficients)
+        derivs = [c]
+        for _ in range(3):
+            prev = derivs[-1]
+            derivs.append([k * prev[k] for k in range(1, len(prev))] or [0.0])
+        self._horner = [tuple(reversed(d)) for d in derivs]
+        super().__init__(
+            name=name, u_start=self.sigma * self.x_start, u_end=self.sigma * self.x_end
+        )
+
+    def y(self, x: float) -> float:
+        return _horner(self._horner[0], x)
+
+    def derivatives(
+        self, u: float
+    ) -> tuple[float, float, float, float, float, float, float, float]:
+        s = self.sigma
+        x = s * u
+        h0, h1, h2, h3 = self._horner
+        return (
+            x,
+            _horner(h0, x),
+            s,
+            s * _horner(h1, x),
+            0.0,
+            _horner(h2, x),
+            0.0,
+            s * _horner(h3, x),
+        )
+
+    @property
+    def x_range(self) -> tuple[float, float]:
+        return self.x_start, self.x_end
+
+
+def _horner(coeffs: tuple[float, ...], x: float) -> float:
+    acc = 0.0
+    for c in coeffs:
+        acc = acc * x + c
+    return acc

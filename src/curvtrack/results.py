@@ -1,0 +1,199 @@
+"""Results of one tracking run: the per-step log, the summary, tables and figures."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from curvtrack.settings import Driving, TrackerSettings
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from curvtrack.mechanisms.base import Mechanism
+    from curvtrack.paths.base import DesiredPath, PathPoint
+
+__all__ = ["StepLog", "TrackResult", "TrackSummary"]
+
+STEP_COLUMNS = (
+    "step",
+    "lambda_deg",
+    "mu_deg",
+    "x",
+    "y",
+    "ex",
+    "ey",
+    "s",
+    "position_error",
+    "tangential_error_deg",
+    "driving",
+    "increment_deg",
+    "correction",
+    "n",
+    "n_prime",
+    "m",
+    "m_prime",
+)
+
+
+@dataclass(kw_only=True, slots=True)
+class StepLog:
+    """Columns of the per-step table, appended to by the tracker loop (plain lists)."""
+
+    step: list[int] = field(default_factory=list)
+    lam: list[float] = field(default_factory=list)
+    mu: list[float] = field(default_factory=list)
+    x: list[float] = field(default_factory=list)
+    y: list[float] = field(default_factory=list)
+    u: list[float] = field(default_factory=list)
+    ex: list[float] = field(default_factory=list)
+    ey: list[float] = field(default_factory=list)
+    position_error: list[float] = field(default_factory=list)
+    tangential_error: list[float] = field(default_factory=list)
+    driving: list[Driving] = field(default_factory=list)
+    increment: list[float] = field(default_factory=list)
+    correction: list[bool] = field(default_factory=list)
+    n: list[float] = field(default_factory=list)
+    n_prime: list[float] = field(default_factory=list)
+    m: list[float] = field(default_factory=list)
+    m_prime: list[float] = field(default_factory=list)
+    corrections_lambda: int = 0
+    corrections_mu: int = 0
+    switches: int = 0
+
+    def count_correction(self, driving: Driving) -> None:
+        if driving is Driving.LAMBDA:
+            self.corrections_lambda += 1
+        else:
+            self.corrections_mu += 1
+
+    def append(
+        self,
+        step: int,
+        lam: float,
+        mu: float,
+        x: float,
+        y: float,
+        e: PathPoint,
+        err: float,
+        theta: float,
+        driving: Driving,
+        increment: float,
+        correction: bool,
+        n: float,
+        n_prime: float,
+        m: float,
+        m_prime: float,
+    ) -> None:
+        self.step.append(step)
+        self.lam.append(lam)
+        self.mu.append(mu)
+        self.x.append(x)
+        self.y.append(y)
+        self.u.append(e.u)
+        self.ex.append(e.x)
+        self.ey.append(e.y)
+        self.position_error.append(err)
+        self.tangential_error.append(theta)
+        self.driving.append(driving)
+        self.increment.append(increment)
+        self.correction.append(correction)
+        self.n.append(n)
+        self.n_prime.append(n_prime)
+        self.m.append(m)
+        self.m_prime.append(m_prime)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class TrackSummary:
+    """The figures of merit of one run (lengths in mm, angles in degrees)."""
+
+    steps: int
+    corrections: int
+    corrections_lambda: int
+    corrections_mu: int
+    switches: int
+    max_position_error: float
+    overshoot_pct: float
+    rms_position_error: float
+    max_tangential_error_deg: float
+    coverage: float
+    termination: str
+    path_length: float
+    reachable_length: float
+    traversed_length: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackResult:
+    """One tracking run: what the tracker logged and what it ran on."""
+
+    log: StepLog
+    termination: str
+    settings: TrackerSettings
+    mechanism: Mechanism
+    path: DesiredPath
+    reachable_length: float
+
+    @property
+    def summary(self) -> TrackSummary:
+        log = self.log
+        errors = log.position_error
+        worst = max(errors)
+        limit = self.settings.position_error_limit
+        traversed = self.path.arc_length(log.u[-1]) - self.path.arc_length(log.u[0])
+        reach = self.reachable_length
+        return TrackSummary(
+            steps=log.step[-1],
+            corrections=log.corrections_lambda + log.corrections_mu,
+            corrections_lambda=log.corrections_lambda,
+            corrections_mu=log.corrections_mu,
+            switches=log.switches,
+            max_position_error=worst,
+            overshoot_pct=100.0 * (worst - limit) / limit,
+            rms_position_error=math.sqrt(sum(v * v for v in errors) / len(errors)),
+            max_tangential_error_deg=math.degrees(max(abs(t) for t in log.tangential_error)),
+            coverage=min(1.0, traversed / reach) if reach > 0.0 else 0.0,
+            termination=str(self.termination),
+            path_length=self.path.length,
+            reachable_length=reach,
+            traversed_length=traversed,
+        )
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The per-step table, one row per step (step 0 is the initial pose)."""
+        import pandas as pd
+
+        log = self.log
+        deg = math.degrees
+        data = {
+            "step": log.step,
+            "lambda_deg": [deg(v) for v in log.lam],
+            "mu_deg": [deg(v) for v in log.mu],
+            "x": log.x,
+            "y": log.y,
+            "ex": log.ex,
+            "ey": log.ey,
+            "s": [self.path.arc_length(u) for u in log.u],
+            "position_error": log.position_error,
+            "tangential_error_deg": [deg(v) for v in log.tangential_error],
+            "driving": [str(d) for d in log.driving],
+            "increment_deg": [deg(v) for v in log.increment],
+            "correction": log.correction,
+            "n": log.n,
+            "n_prime": log.n_prime,
+            "m": log.m,
+            "m_prime": log.m_prime,
+        }
+        return pd.DataFrame(data, columns=list(STEP_COLUMNS))
+
+    def plot(self) -> tuple[Figure, Figure]:
+        """The Fig. 6- and Fig. 7-style figures of this run."""
+        from curvtrack.visualization import plot_joints_error, plot_path
+
+        return plot_path(self), plot_joints_error(self)

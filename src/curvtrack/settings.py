@@ -1,0 +1,124 @@
+"""Tracker settings: every parameter of the paper's Table 1 and every choice it leaves open."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from enum import StrEnum
+
+__all__ = [
+    "ApproachTangent",
+    "Driving",
+    "StepRuleMeasure",
+    "TangentEstimate",
+    "TrackerSettings",
+]
+
+
+class Driving(StrEnum):
+    """The driving variable: the control variable that is incremented."""
+
+    LAMBDA = "lambda"
+    MU = "mu"
+
+    @property
+    def other(self) -> Driving:
+        return Driving.MU if self is Driving.LAMBDA else Driving.LAMBDA
+
+
+class ApproachTangent(StrEnum):
+    """Corrected tangent at a correction point where C already heads towards the path.
+
+    The paper: "the tangent direction is not corrected even if the position error is
+    exceeded". ``current`` keeps the present direction of motion of C; ``desired`` uses
+    the desired tangent at E. (Open choice 1 of the notes.)
+    """
+
+    CURRENT = "current"
+    DESIRED = "desired"
+
+
+class StepRuleMeasure(StrEnum):
+    """What "curvature" and "rate of change of curvature" mean in the step-size rule.
+
+    ``geometric``: the signed curvature kappa (1/mm) and d(kappa)/ds (1/mm^2) of the desired
+    path at E. ``curvature_only``: kappa alone, the rate limit unused. (Open choice 2.)
+    """
+
+    GEOMETRIC = "geometric"
+    CURVATURE_ONLY = "curvature_only"
+
+
+class TangentEstimate(StrEnum):
+    """How the direction of motion of C, and so the tangential error, is measured.
+
+    ``taylor``: the derivative of the active Taylor coordination at the current cumulative
+    increment. ``chord``: the chord from the previous position of C. (Open choice 5.)
+    """
+
+    TAYLOR = "taylor"
+    CHORD = "chord"
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class TrackerSettings:
+    """Parameters of the tracking algorithm (defaults: the paper's Table 1).
+
+    Lengths are in mm, angles in degrees, curvature in 1/mm, its rate in 1/mm^2.
+    """
+
+    position_error_limit: float = 10.0
+    tangential_error_limit_deg: float = 5.0
+    speed_ratio_limit: float = 25.0
+    increment_large_deg: float = 1.5
+    increment_small_deg: float = 0.5
+    curvature_limit: float = 0.0015
+    curvature_rate_limit: float = 0.0015
+    theta_gain: float = 0.5
+    max_steps: int = 5000
+    # The choices the paper leaves open.
+    initial_driving: Driving = Driving.LAMBDA
+    approach_tangent: ApproachTangent = ApproachTangent.CURRENT
+    step_rule_measure: StepRuleMeasure = StepRuleMeasure.GEOMETRIC
+    step_rule_lookahead: float = 0.0
+    tangent_estimate: TangentEstimate = TangentEstimate.TAYLOR
+    boundary_margin: float = 0.1
+
+    def __post_init__(self) -> None:
+        positive = (
+            "position_error_limit",
+            "tangential_error_limit_deg",
+            "speed_ratio_limit",
+            "increment_large_deg",
+            "increment_small_deg",
+            "curvature_limit",
+            "curvature_rate_limit",
+            "theta_gain",
+        )
+        for key in positive:
+            value = getattr(self, key)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
+        for key in ("step_rule_lookahead", "boundary_margin"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"`{key} >= 0` must hold, but got {key}={value!r}.")
+        if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
+            raise ValueError(f"`max_steps >= 1` must hold, but got max_steps={self.max_steps!r}.")
+        if self.increment_small_deg > self.increment_large_deg:
+            raise ValueError(
+                "`increment_small_deg <= increment_large_deg` must hold, but got "
+                f"({self.increment_small_deg=}, {self.increment_large_deg=})."
+            )
+        # Coerce strings to the enums so that configs may pass plain names.
+        for f in fields(self):
+            if f.name in _ENUMS:
+                object.__setattr__(self, f.name, _ENUMS[f.name](getattr(self, f.name)))
+
+
+_ENUMS: dict[str, type[StrEnum]] = {
+    "initial_driving": Driving,
+    "approach_tangent": ApproachTangent,
+    "step_rule_measure": StepRuleMeasure,
+    "tangent_estimate": TangentEstimate,
+}

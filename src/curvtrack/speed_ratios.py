@@ -1,0 +1,144 @@
+"""Speed ratios: the coefficients of the coordinating Taylor series (eqs. 9-14).
+
+Two routes live here.
+
+* :func:`rr_speed_ratios` follows the paper for the RR arm: the pole on the polar line
+  gives ``n`` (eq. 13), Euler-Savary gives the inflection-circle component ``(PJ)_x`` and
+  with it ``n'`` (eq. 14); ``m`` and ``m'`` follow by eqs. (11)-(12).
+* :func:`speed_ratios_from_partials` is the joint-space route: it asks that the curve
+  ``C(lam, mu(lam))`` have the desired tangent and curvature. It holds for every two-DOF
+  system and is what a mechanism without its own invariants uses.
+
+Both take plain floats because the tracker calls them at every correction point.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+__all__ = ["SpeedRatios", "rr_speed_ratios", "speed_ratios", "speed_ratios_from_partials"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SpeedRatios:
+    """First- and second-order speed ratios at one pose.
+
+    ``n = dmu/dlam`` and ``n_prime = d2mu/dlam2`` coordinate with lambda driving (eq. 9);
+    ``m = dlam/dmu`` and ``m_prime = d2lam/dmu2`` with mu driving (eq. 10). ``y_p`` (the
+    pole on the polar line) and ``pj_x`` (the inflection-circle diameter's x component) are
+    in the paper's canonical frame, mm; they are NaN for routes that do not use them.
+    A ratio is ``inf`` where its driving variable dwells.
+    """
+
+    n: float
+    n_prime: float
+    m: float
+    m_prime: float
+    y_p: float = math.nan
+    pj_x: float = math.nan
+
+
+def _ratio(num: float, den: float) -> float:
+    """``num / den`` that is a signed infinity, not an error, at a dwell."""
+    if den == 0.0:
+        return math.copysign(math.inf, num) if num != 0.0 else math.nan
+    return num / den
+
+
+def rr_speed_ratios(
+    l1: float, l2: float, lam: float, mu: float, tx: float, ty: float, curvature: float
+) -> SpeedRatios:
+    """Speed ratios of the RR arm by the pole and the inflection circle (Section 4).
+
+    ``(tx, ty)`` is the desired unit tangent in the global frame and ``curvature`` the
+    signed curvature (1/mm, positive turning left) relative to that tangent.
+    """
+    c1, s1 = math.cos(lam), math.sin(lam)
+    c12, s12 = math.cos(lam + mu), math.sin(lam + mu)
+    # Canonical frame: origin at the elbow A, Y along the polar line A*->A, X = Y turned -90 deg.
+    # C - A is link 2; rotate it and the tangent into that frame.
+    vx, vy = l2 * c12, l2 * s12
+    x_c = vx * s1 - vy * c1
+    y_c = vx * c1 + vy * s1
+    t_x = tx * s1 - ty * c1
+    t_y = tx * c1 + ty * s1
+
+    # The pole: the polar line (x = 0) meets the normal to the tangent through C.
+    y_p = _ratio(x_c * t_x, t_y) + y_c
+    n = _ratio(-(l1 + y_p), y_p)  # eq. (13)
+    m = _ratio(-y_p, l1 + y_p)  # eq. (11), written so that it stays finite where n is not
+
+    # Euler-Savary: PC^2 = WC * CC0 fixes the component of the inflection-circle diameter
+    # PJ along PC; the first-order motion fixes (PJ)_y = n l1 / (1 + n)^2.
+    rx, ry = x_c, y_c - y_p
+    r = math.hypot(rx, ry)
+    if r == 0.0 or rx == 0.0 or not math.isfinite(y_p):
+        # C at the pole or on the polar line: the arm is stretched or folded.
+        return SpeedRatios(n=n, n_prime=math.nan, m=m, m_prime=math.nan, y_p=y_p, pj_x=math.nan)
+    ux, uy = rx / r, ry / r
+    pj_y = -y_p * (l1 + y_p) / l1
+    # Curvature relative to the direction C moves when lambda increases: the body turns
+    # about P with omega = 1 + n = -l1 / y_p, so C moves along sgn(omega) * (k x PC).
+    sgn_omega = -1.0 if y_p > 0.0 else 1.0
+    along = sgn_omega * (-uy * t_x + ux * t_y)
+    kappa = curvature if along >= 0.0 else -curvature
+    d_dot_u = r - kappa * r * r * sgn_omega
+    pj_x = (d_dot_u - pj_y * uy) / ux
+    # eq. (14), n' = (1 + n)^3 (PJ)_x / l1, and eq. (12), m' = -n'/n^3, both written in y_p
+    # so that neither overflows at the other's dwell.
+    n_prime = _ratio(-l1 * l1 * pj_x, y_p**3)
+    m_prime = _ratio(-l1 * l1 * pj_x, (l1 + y_p) ** 3)
+    return SpeedRatios(n=n, n_prime=n_prime, m=m, m_prime=m_prime, y_p=y_p, pj_x=pj_x)
+
+
+def speed_ratios(
+    l1: float,
+    l2: float,
+    lam: float,
+    mu: float,
+    tangent: Sequence[float],
+    curvature: float,
+) -> SpeedRatios:
+    """Speed ratios of an RR arm with links ``l1``, ``l2`` (mm) at pose ``(lam, mu)`` (rad).
+
+    ``tangent`` is the desired unit tangent at C in the global frame; ``curvature`` (1/mm)
+    is signed relative to it, positive turning left.
+    """
+    tx, ty = float(tangent[0]), float(tangent[1])
+    norm = math.hypot(tx, ty)
+    if not math.isclose(norm, 1.0, rel_tol=1e-6):
+        raise ValueError(f"`tangent` must be a unit vector, but got |tangent| = {norm!r}.")
+    return rr_speed_ratios(
+        float(l1), float(l2), float(lam), float(mu), tx / norm, ty / norm, float(curvature)
+    )
+
+
+def speed_ratios_from_partials(
+    partials: Sequence[float], tx: float, ty: float, curvature: float
+) -> SpeedRatios:
+    """Speed ratios from the partial derivatives of C (the joint-space route).
+
+    ``partials`` holds ``C_lam, C_mu, C_lamlam, C_lammu, C_mumu`` as ten floats. The
+    coordinated curve ``C(lam, mu(lam))`` must be tangent to ``(tx, ty)`` and have the
+    given curvature relative to that tangent.
+    """
+    lx, ly, mx, my, llx, lly, lmx, lmy, mmx, mmy = partials
+    n = _ratio(-(lx * ty - ly * tx), mx * ty - my * tx)
+    m = _ratio(-(mx * ty - my * tx), lx * ty - ly * tx)
+    if not (math.isfinite(n) and math.isfinite(m)):
+        return SpeedRatios(n=n, n_prime=math.nan, m=m, m_prime=math.nan)
+    # lambda driving: C' = C_lam + n C_mu, C'' = C_lamlam + 2n C_lammu + n^2 C_mumu + n' C_mu.
+    cx, cy = lx + n * mx, ly + n * my
+    sx, sy = llx + 2 * n * lmx + n * n * mmx, lly + 2 * n * lmy + n * n * mmy
+    speed = math.hypot(cx, cy)
+    kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
+    n_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * my - cy * mx)
+    # mu driving, the same condition with the roles swapped.
+    cx, cy = mx + m * lx, my + m * ly
+    sx, sy = mmx + 2 * m * lmx + m * m * llx, mmy + 2 * m * lmy + m * m * lly
+    speed = math.hypot(cx, cy)
+    kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
+    m_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * ly - cy * lx)
+    return SpeedRatios(n=n, n_prime=n_prime, m=m, m_prime=m_prime)

@@ -1,0 +1,236 @@
+"""The incremental tracking algorithm of the paper's Section 3.
+
+One run: from an initial pose on (or near) the desired path, increment the driving
+variable step by step and move the other control variable by the coordinating Taylor
+series about the last correction point (eqs. 9-10, Section 3.1). After every step sense
+the position error and the tangential error (Section 3.2); when either exceeds its limit,
+make a correction: new speed ratios for a corrected tangent and curvature (Section 3.3),
+and switch the driving variable when its second-order speed ratio is over the limit.
+
+The per-step loop works on plain floats: it runs millions of times in a study.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import StrEnum
+
+from curvtrack.mechanisms.base import Mechanism
+from curvtrack.paths.base import DesiredPath
+from curvtrack.results import StepLog, TrackResult
+from curvtrack.settings import (
+    ApproachTangent,
+    Driving,
+    StepRuleMeasure,
+    TangentEstimate,
+    TrackerSettings,
+)
+
+__all__ = ["InitialPoseError", "Termination", "reachable_length", "track"]
+
+
+class Termination(StrEnum):
+    """Why a run ended."""
+
+    PATH_END = "path_end"
+    WORKSPACE_BOUNDARY = "workspace_boundary"
+    MAX_STEPS = "max_steps"
+
+
+class InitialPoseError(ValueError):
+    """The initial pose puts C too far from the desired path to start tracking."""
+
+
+def reachable_length(path: DesiredPath, mechanism: Mechanism) -> float:
+    """Arc length (mm) from the path's start to where it first leaves the workspace."""
+    knots = path._table()[0]
+    prev = knots[0]
+    if mechanism.reach_margin(*path.point(prev)) < 0.0:
+        return 0.0
+    for u in knots[1:]:
+        if mechanism.reach_margin(*path.point(u)) < 0.0:
+            lo, hi = prev, u
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if mechanism.reach_margin(*path.point(mid)) < 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            return path.arc_length(lo)
+        prev = u
+    return path.length
+
+
+def _rotate(tx: float, ty: float, angle: float) -> tuple[float, float]:
+    c, s = math.cos(angle), math.sin(angle)
+    return c * tx - s * ty, s * tx + c * ty
+
+
+def _abs_or_inf(value: float) -> float:
+    return abs(value) if math.isfinite(value) else math.inf
+
+
+def track(
+    mechanism: Mechanism,
+    path: DesiredPath,
+    settings: TrackerSettings,
+    lam0: float,
+    mu0: float,
+) -> TrackResult:
+    """Track ``path`` with ``mechanism`` from the pose ``(lam0, mu0)`` (radians)."""
+    st = settings
+    limit_e = st.position_error_limit
+    limit_t = math.radians(st.tangential_error_limit_deg)
+    big = math.radians(st.increment_large_deg)
+    small = math.radians(st.increment_small_deg)
+    use_rate = st.step_rule_measure is StepRuleMeasure.GEOMETRIC
+    keep_current = st.approach_tangent is ApproachTangent.CURRENT
+    chord = st.tangent_estimate is TangentEstimate.CHORD
+    u_end = path.u_end
+    u_end_tol = 1e-9 * max(1.0, abs(u_end))
+
+    lam, mu = lam0, mu0
+    cx, cy = mechanism.position(lam, mu)
+    u = path.closest(cx, cy)
+    e = path.at(u)
+    err = math.hypot(cx - e.x, cy - e.y)
+    if err > limit_e:
+        raise InitialPoseError(
+            f"the initial pose puts C at ({cx:.3f}, {cy:.3f}) mm, {err:.3f} mm from the desired "
+            f"path, more than position_error_limit={limit_e}"
+        )
+    branch0 = mechanism.branch(lam, mu)
+    log = StepLog()
+
+    driving = st.initial_driving
+    # State of the active coordination, set at each correction point.
+    base_d = base_o = 0.0  # driving and other variable at the correction point
+    r1 = r2 = 0.0  # first- and second-order speed ratios for the active driving variable
+    n = n_p = m = m_p = math.nan
+    sign = 1.0  # sign of the driving increment
+    h = 0.0  # cumulative driving increment since the correction point
+    vx, vy = e.tx, e.ty  # direction of motion of C
+    theta = 0.0  # tangential error, signed, rad
+    step = 0
+    increment = 0.0
+    correction = True
+    first = True
+    termination = Termination.MAX_STEPS
+    prev_x, prev_y = cx, cy
+
+    while True:
+        if correction:
+            # Section 3.3: corrected tangent, curvature of the desired path at E.
+            if first:
+                tcx, tcy = e.tx, e.ty
+            else:
+                ox, oy = cx - e.x, cy - e.y
+                side = 1.0 if (-e.ty * ox + e.tx * oy) >= 0.0 else -1.0  # left of the path?
+                approaching = vx * ox + vy * oy < 0.0
+                if not approaching:
+                    tcx, tcy = _rotate(e.tx, e.ty, -side * st.theta_gain * abs(theta))
+                elif abs(theta) > limit_t:
+                    tcx, tcy = _rotate(e.tx, e.ty, st.theta_gain * theta)
+                elif keep_current:
+                    tcx, tcy = vx, vy
+                else:
+                    tcx, tcy = e.tx, e.ty
+            ratios = mechanism.speed_ratios(lam, mu, tcx, tcy, e.curvature)
+            n, n_p, m, m_p = ratios.n, ratios.n_prime, ratios.m, ratios.m_prime
+            # Section 3: switch when the active second-order ratio is over the limit and
+            # the other variable's is smaller.
+            own = _abs_or_inf(n_p if driving is Driving.LAMBDA else m_p)
+            other = _abs_or_inf(m_p if driving is Driving.LAMBDA else n_p)
+            if own > st.speed_ratio_limit and other < own:
+                driving = driving.other
+                log.switches += 1
+            if driving is Driving.LAMBDA:
+                base_d, base_o, r1, r2 = lam, mu, n, n_p
+            else:
+                base_d, base_o, r1, r2 = mu, lam, m, m_p
+            # Section 3.1: the increment sign makes C advance along the corrected tangent.
+            p = mechanism.partials(lam, mu)
+            if driving is Driving.LAMBDA:
+                dx, dy = p[0] + r1 * p[2], p[1] + r1 * p[3]
+            else:
+                dx, dy = p[2] + r1 * p[0], p[3] + r1 * p[1]
+            sign = 1.0 if dx * tcx + dy * tcy >= 0.0 else -1.0
+            h = 0.0
+            log.count_correction(driving)
+            first = False
+
+        log.append(
+            step, lam, mu, cx, cy, e, err, theta, driving, increment, correction, n, n_p, m, m_p
+        )
+        if u >= u_end - u_end_tol:
+            termination = Termination.PATH_END
+            break
+        if step >= st.max_steps:
+            termination = Termination.MAX_STEPS
+            break
+
+        # Section 3.1: binary step-size rule on the curvature properties at E.
+        kappa, rate = e.curvature, e.curvature_rate
+        if st.step_rule_lookahead > 0.0:
+            ahead = path.at(min(u_end, u + st.step_rule_lookahead / path._speed(u)))
+            kappa = max(abs(kappa), abs(ahead.curvature))
+            rate = max(abs(rate), abs(ahead.curvature_rate))
+        coarse = abs(kappa) <= st.curvature_limit and (
+            not use_rate or abs(rate) <= st.curvature_rate_limit
+        )
+        increment = sign * (big if coarse else small)
+        h += increment
+        d_new = base_d + h
+        o_new = base_o + (r1 + 0.5 * r2 * h) * h  # eq. (9) or (10)
+        if driving is Driving.LAMBDA:
+            new_lam, new_mu = d_new, o_new
+        else:
+            new_lam, new_mu = o_new, d_new
+        if mechanism.branch(new_lam, new_mu) != branch0:
+            termination = Termination.WORKSPACE_BOUNDARY
+            break
+        lam, mu = new_lam, new_mu
+        step += 1
+        prev_x, prev_y = cx, cy
+        cx, cy = mechanism.position(lam, mu)
+
+        # Section 3.2: sense the errors. E is searched near the last E, within the distance
+        # C moved plus the last error, so that a step costs O(1).
+        moved = math.hypot(cx - prev_x, cy - prev_y)
+        u = path.closest(cx, cy, u_hint=u, window=2.0 * (moved + err) + 1.0)
+        e = path.at(u)
+        err = math.hypot(cx - e.x, cy - e.y)
+        if chord:
+            vx, vy = cx - prev_x, cy - prev_y
+        else:
+            p = mechanism.partials(lam, mu)
+            slope = r1 + r2 * h
+            if driving is Driving.LAMBDA:
+                vx, vy = p[0] + slope * p[2], p[1] + slope * p[3]
+            else:
+                vx, vy = p[2] + slope * p[0], p[3] + slope * p[1]
+            vx, vy = sign * vx, sign * vy
+        norm = math.hypot(vx, vy)
+        vx, vy = vx / norm, vy / norm
+        theta = math.atan2(e.tx * vy - e.ty * vx, e.tx * vx + e.ty * vy)
+        # C at the edge of the workspace, or E where the arm cannot follow: the end. This is
+        # checked before a correction, which would be computed at a singular pose.
+        if (
+            mechanism.reach_margin(cx, cy) <= st.boundary_margin
+            or mechanism.reach_margin(e.x, e.y) < 0.0
+        ):
+            log.append(
+                step, lam, mu, cx, cy, e, err, theta, driving, increment, False, n, n_p, m, m_p
+            )
+            termination = Termination.WORKSPACE_BOUNDARY
+            break
+        correction = err > limit_e or abs(theta) > limit_t
+
+    return TrackResult(
+        log=log,
+        termination=termination,
+        settings=settings,
+        mechanism=mechanism,
+        path=path,
+        reachable_length=reachable_length(path, mechanism),
+    )

@@ -1,0 +1,37 @@
+"""Shared fixtures."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import pytest
+
+from curvtrack.mechanisms import RRArm
+from curvtrack.paths import PolynomialPath
+
+#: The paper's desired path (Section 4), travelled towards decreasing x from the initial
+#: pose lambda0 = -10 deg, mu0 = 20 deg; x_end lies beyond the arm's reach.
+PAPER_COEFFICIENTS = (946.4, -1.0e-3, 1.0e-5, -1.0e-6)
+PAPER_X_START = 500.0 * (math.cos(math.radians(-10.0)) + math.cos(math.radians(10.0)))
+PAPER_X_END = -300.0
+
+
+@pytest.fixture
+def paper_arm() -> RRArm:
+    return RRArm(l1=500.0, l2=500.0)
+
+
+@pytest.fixture
+def paper_path() -> PolynomialPath:
+    return PolynomialPath(PAPER_COEFFICIENTS, PAPER_X_START, PAPER_X_END, name="paper")
+
+
+@pytest.fixture(autouse=True)
+def _close_figures() -> Iterator[None]:
+    """Close every matplotlib figure a test opened, without importing matplotlib early."""
+    yield
+    import sys
+
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")

@@ -1,0 +1,107 @@
+"""Kinematics of the RR arm."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from curvtrack.mechanisms import Mechanism, RRArm, UnreachableError
+
+ARMS = [RRArm(l1=500.0, l2=500.0), RRArm(l1=600.0, l2=250.0), RRArm(l1=200.0, l2=450.0)]
+
+
+def test_rr_satisfies_the_mechanism_protocol() -> None:
+    assert isinstance(RRArm(l1=1.0, l2=1.0), Mechanism)
+
+
+def test_paper_initial_pose() -> None:
+    """The notes: l1 = l2 = 500, lambda0 = -10 deg, mu0 = 20 deg puts C at (984.81, 0)."""
+    x, y = RRArm(l1=500.0, l2=500.0).position(math.radians(-10.0), math.radians(20.0))
+    assert x == pytest.approx(984.8078, abs=1e-4)
+    assert y == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("arm", ARMS)
+@pytest.mark.parametrize("branch", [1, -1])
+def test_inverse_then_forward_is_identity(arm: RRArm, branch: int) -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        r = rng.uniform(arm.r_min + 1e-3, arm.r_max - 1e-3)
+        phi = rng.uniform(-math.pi, math.pi)
+        x, y = r * math.cos(phi), r * math.sin(phi)
+        lam, mu = arm.inverse(x, y, branch)
+        assert arm.branch(lam, mu) == branch
+        assert arm.position(lam, mu) == pytest.approx((x, y), abs=1e-9)
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_forward_then_inverse_recovers_the_pose(arm: RRArm) -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        lam = rng.uniform(-math.pi, math.pi)
+        mu = rng.choice([-1.0, 1.0]) * rng.uniform(0.01, math.pi - 0.01)
+        got = arm.inverse(*arm.position(lam, mu), branch=1 if mu > 0 else -1)
+        assert math.cos(got[0] - lam) == pytest.approx(1.0, abs=1e-12)
+        assert got[1] == pytest.approx(mu, abs=1e-9)
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_partials_match_finite_differences(arm: RRArm) -> None:
+    rng = np.random.default_rng(3)
+    h = 1e-5
+    for _ in range(50):
+        lam, mu = rng.uniform(-math.pi, math.pi, size=2)
+        p = np.array(arm.partials(lam, mu)).reshape(5, 2)
+
+        def c(a: float, b: float) -> np.ndarray:
+            return np.array(arm.position(a, b))
+
+        c_l = (c(lam + h, mu) - c(lam - h, mu)) / (2 * h)
+        c_m = (c(lam, mu + h) - c(lam, mu - h)) / (2 * h)
+        c_ll = (c(lam + h, mu) - 2 * c(lam, mu) + c(lam - h, mu)) / h**2
+        c_mm = (c(lam, mu + h) - 2 * c(lam, mu) + c(lam, mu - h)) / h**2
+        c_lm = (
+            c(lam + h, mu + h) - c(lam + h, mu - h) - c(lam - h, mu + h) + c(lam - h, mu - h)
+        ) / (4 * h * h)
+        # Central differences: O(h^2) truncation; second differences lose digits to rounding.
+        scale = arm.r_max
+        np.testing.assert_allclose(p[0], c_l, atol=1e-6 * scale)
+        np.testing.assert_allclose(p[1], c_m, atol=1e-6 * scale)
+        np.testing.assert_allclose(p[2], c_ll, atol=1e-3 * scale)
+        np.testing.assert_allclose(p[3], c_lm, atol=1e-3 * scale)
+        np.testing.assert_allclose(p[4], c_mm, atol=1e-3 * scale)
+
+
+def test_reach_margin_and_unreachable_points() -> None:
+    arm = RRArm(l1=600.0, l2=250.0)
+    assert arm.reach_margin(700.0, 0.0) == pytest.approx(150.0)
+    assert arm.reach_margin(0.0, 400.0) == pytest.approx(50.0)  # inner radius 350
+    assert arm.reach_margin(900.0, 0.0) == pytest.approx(-50.0)
+    with pytest.raises(UnreachableError, match=r"outside the reachable annulus \[350, 850\] mm"):
+        arm.inverse(900.0, 0.0, 1)
+    with pytest.raises(UnreachableError, match="outside the reachable annulus"):
+        arm.inverse(100.0, 0.0, 1)
+
+
+def test_skeleton_has_the_link_lengths() -> None:
+    arm = RRArm(l1=600.0, l2=250.0)
+    base, elbow, c = arm.skeleton(0.4, -1.2)
+    assert base == (0.0, 0.0)
+    assert math.dist(base, elbow) == pytest.approx(600.0)
+    assert math.dist(elbow, c) == pytest.approx(250.0)
+    assert c == arm.position(0.4, -1.2)
+
+
+@pytest.mark.parametrize(
+    ("l1", "l2", "key"), [(0.0, 1.0, "l1"), (1.0, -2.0, "l2"), (math.nan, 1.0, "l1")]
+)
+def test_link_lengths_must_be_positive(l1: float, l2: float, key: str) -> None:
+    with pytest.raises(ValueError, match=rf"`{key} > 0` must hold"):
+        RRArm(l1=l1, l2=l2)
+
+
+def test_branch_argument_is_checked() -> None:
+    with pytest.raises(ValueError, match=r"`branch` must be \+1 or -1, but got branch=0"):
+        RRArm(l1=1.0, l2=1.0).inverse(1.0, 0.5, 0)

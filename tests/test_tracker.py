@@ -1,0 +1,215 @@
+"""The tracking algorithm: the paper's example, invariants of the loop, termination."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from curvtrack.mechanisms import RRArm
+from curvtrack.paths import DesiredPath, PolynomialPath
+from curvtrack.results import TrackResult
+from curvtrack.settings import Driving, TrackerSettings
+from curvtrack.tracker import InitialPoseError, Termination, track
+
+LAM0, MU0 = math.radians(-10.0), math.radians(20.0)
+
+
+@pytest.fixture
+def paper_run(paper_arm: RRArm, paper_path: PolynomialPath) -> TrackResult:
+    return track(paper_arm, paper_path, TrackerSettings(), LAM0, MU0)
+
+
+def test_table1_reproduction(paper_run: TrackResult) -> None:
+    """Section 4: 115 increments, 8 speed-ratio calculations (2 mu, 6 lambda), 12.3 mm."""
+    s = paper_run.summary
+    assert s.steps == pytest.approx(115, rel=0.10)
+    assert s.max_position_error == pytest.approx(12.3, rel=0.10)
+    assert s.termination == "workspace_boundary"
+    assert (s.corrections, s.corrections_mu, s.corrections_lambda) == (8, 2, 6)
+    assert s.coverage == pytest.approx(1.0, abs=0.01)
+    # "a 1.7 m long desired path"
+    assert s.traversed_length == pytest.approx(1700.0, rel=0.05)
+
+
+def test_mu_drives_at_the_start_and_lambda_through_the_mu_dwell(paper_run: TrackResult) -> None:
+    """Fig. 7a: lambda near a dwell at the start, a dwell of mu between increments 50 and 70."""
+    log = paper_run.log
+    assert log.driving[0] is Driving.MU
+    assert all(log.driving[k] is Driving.LAMBDA for k in range(50, 71))
+    lam = np.degrees(log.lam)
+    mu = np.degrees(log.mu)
+    # A dwell of mu: there mu moves far slower than lambda, and slower than anywhere else.
+    dmu, dlam = np.abs(np.diff(mu)), np.abs(np.diff(lam))
+    assert np.all(dmu[50:70] < 0.7 * dlam[50:70])
+    assert np.mean(dmu[50:70]) < 0.5 * np.mean(dmu)
+    # At the start lambda moves far slower than mu.
+    assert np.all(dlam[:10] < 0.5 * dmu[:10])
+
+
+def test_corrections_happen_exactly_when_an_error_limit_is_exceeded(paper_run: TrackResult) -> None:
+    log = paper_run.log
+    st = paper_run.settings
+    limit_t = math.radians(st.tangential_error_limit_deg)
+    exceeded = [
+        e > st.position_error_limit or abs(t) > limit_t
+        for e, t in zip(log.position_error, log.tangential_error, strict=True)
+    ]
+    assert log.correction[0]  # the initial speed-ratio calculation
+    # The last row is the end of the run, where no correction is made.
+    assert log.correction[1:-1] == exceeded[1:-1]
+    assert sum(log.correction) == paper_run.summary.corrections
+
+
+def test_joints_follow_the_taylor_series_between_corrections(paper_run: TrackResult) -> None:
+    """eq. (9)/(10) with the cumulative increment about the last correction point."""
+    log = paper_run.log
+    base = 0
+    for k in range(1, len(log.step)):
+        if log.correction[k - 1]:
+            base = k - 1
+        driving = log.driving[base]
+        d, o = (log.lam, log.mu) if driving is Driving.LAMBDA else (log.mu, log.lam)
+        r1, r2 = (
+            (log.n[base], log.n_prime[base])
+            if driving is Driving.LAMBDA
+            else (
+                log.m[base],
+                log.m_prime[base],
+            )
+        )
+        h = d[k] - d[base]
+        assert math.isclose(h, sum(log.increment[base + 1 : k + 1]), abs_tol=1e-12)
+        assert o[k] == pytest.approx(o[base] + r1 * h + 0.5 * r2 * h * h, abs=1e-12)
+
+
+def test_step_size_follows_the_curvature_at_e(
+    paper_run: TrackResult, paper_path: PolynomialPath
+) -> None:
+    log = paper_run.log
+    st = paper_run.settings
+    kappa = [paper_path.at(u).curvature for u in log.u]
+    for k in range(1, len(log.step)):
+        small = abs(kappa[k - 1]) > st.curvature_limit
+        expected = st.increment_small_deg if small else st.increment_large_deg
+        assert math.degrees(abs(log.increment[k])) == pytest.approx(expected)
+    # The paper's path does exceed the limit somewhere, so both sizes occur.
+    sizes = {round(math.degrees(abs(v)), 6) for v in log.increment[1:]}
+    assert sizes == {0.5, 1.5}
+
+
+def test_lower_curvature_limits_cost_steps(paper_arm: RRArm, paper_path: PolynomialPath) -> None:
+    """Section 4: limits of 0.0009 make the run take more steps (the paper: 188 against 115)."""
+    base = track(paper_arm, paper_path, TrackerSettings(), LAM0, MU0).summary
+    low = TrackerSettings(curvature_limit=0.0009, curvature_rate_limit=0.0009)
+    finer = track(paper_arm, paper_path, low, LAM0, MU0).summary
+    assert finer.steps > base.steps * 1.3
+    assert finer.termination == "workspace_boundary"
+
+
+def test_a_lower_position_limit_lowers_the_max_error(
+    paper_arm: RRArm, paper_path: PolynomialPath
+) -> None:
+    s = track(paper_arm, paper_path, TrackerSettings(position_error_limit=3.0), LAM0, MU0).summary
+    assert s.max_position_error < 5.0
+    assert s.corrections > 8
+
+
+def test_step_cap(paper_arm: RRArm, paper_path: PolynomialPath) -> None:
+    s = track(paper_arm, paper_path, TrackerSettings(max_steps=10), LAM0, MU0).summary
+    assert s.termination == Termination.MAX_STEPS
+    assert s.steps == 10
+    assert 0.0 < s.coverage < 0.2
+
+
+def test_path_end_inside_the_workspace(paper_arm: RRArm) -> None:
+    """A straight line wholly inside the reach ends at its end, fully covered."""
+    line = PolynomialPath([300.0, 0.5], 600.0, -200.0, name="line")
+    lam, mu = paper_arm.inverse(*line.start, branch=1)
+    r = track(paper_arm, line, TrackerSettings(), lam, mu)
+    s = r.summary
+    assert s.termination == "path_end"
+    assert s.coverage == pytest.approx(1.0)
+    assert s.traversed_length == pytest.approx(line.length)
+    # Away from the correction point the Taylor series leaves even a straight line (its
+    # third-order terms), so the error is bounded by the limit plus an overshoot.
+    assert s.max_position_error < 1.5 * r.settings.position_error_limit
+
+
+def test_initial_pose_far_from_the_path_is_refused(
+    paper_arm: RRArm, paper_path: PolynomialPath
+) -> None:
+    with pytest.raises(InitialPoseError, match=r"more than position_error_limit=10"):
+        track(paper_arm, paper_path, TrackerSettings(), LAM0 + 0.1, MU0)
+
+
+def test_result_table_matches_the_log(paper_run: TrackResult, paper_path: DesiredPath) -> None:
+    df = paper_run.to_pandas()
+    assert len(df) == paper_run.summary.steps + 1
+    assert df["step"].tolist() == list(range(len(df)))
+    np.testing.assert_allclose(df["lambda_deg"], np.degrees(paper_run.log.lam))
+    assert int(df["correction"].sum()) == paper_run.summary.corrections
+    assert set(df["driving"]) == {"lambda", "mu"}
+    # s is the arc length of E, increasing along a run that never turns back.
+    assert np.all(np.diff(df["s"]) > 0)
+    assert df["s"].iloc[-1] == pytest.approx(paper_run.summary.traversed_length, abs=1e-6)
+
+
+def test_summary_figures_are_consistent(paper_run: TrackResult) -> None:
+    s = paper_run.summary
+    errors = np.array(paper_run.log.position_error)
+    assert s.max_position_error == errors.max()
+    assert s.rms_position_error == pytest.approx(math.sqrt(np.mean(errors**2)))
+    assert s.overshoot_pct == pytest.approx(100 * (errors.max() - 10.0) / 10.0)
+    assert s.corrections == s.corrections_lambda + s.corrections_mu
+    assert set(s.to_dict()) >= {
+        "steps",
+        "corrections",
+        "corrections_lambda",
+        "corrections_mu",
+        "switches",
+        "max_position_error",
+        "overshoot_pct",
+        "rms_position_error",
+        "max_tangential_error_deg",
+        "coverage",
+        "termination",
+    }
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"position_error_limit": 0.0}, r"`position_error_limit > 0` must hold"),
+        ({"tangential_error_limit_deg": -1.0}, r"`tangential_error_limit_deg > 0` must hold"),
+        ({"curvature_limit": math.nan}, r"`curvature_limit > 0` must hold"),
+        ({"max_steps": 0}, r"`max_steps >= 1` must hold"),
+        ({"increment_small_deg": 2.0}, r"`increment_small_deg <= increment_large_deg` must hold"),
+        ({"boundary_margin": -1.0}, r"`boundary_margin >= 0` must hold"),
+        ({"approach_tangent": "sideways"}, r"'sideways' is not a valid ApproachTangent"),
+    ],
+)
+def test_settings_are_validated(change: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        replace(TrackerSettings(), **change)
+
+
+def test_every_open_choice_runs(paper_arm: RRArm, paper_path: PolynomialPath) -> None:
+    """Each alternative of an open choice changes the run, and each still tracks the path."""
+    base = track(paper_arm, paper_path, TrackerSettings(), LAM0, MU0).summary
+    for change in (
+        {"approach_tangent": "desired"},
+        {"tangent_estimate": "chord"},
+        {
+            "step_rule_measure": "curvature_only",
+            "curvature_limit": 1e-4,
+            "curvature_rate_limit": 1e-9,
+        },
+        {"step_rule_lookahead": 100.0},
+        {"initial_driving": "mu"},
+    ):
+        s = track(paper_arm, paper_path, TrackerSettings(**change), LAM0, MU0).summary
+        assert s.coverage > 0.99, change
+        assert s.to_dict() != base.to_dict() or change == {"initial_driving": "mu"}, change

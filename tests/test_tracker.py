@@ -29,6 +29,8 @@ def test_table1_reproduction(paper_run: TrackResult) -> None:
     assert s.max_position_error == pytest.approx(12.3, rel=0.10)
     assert s.termination == "workspace_boundary"
     assert (s.corrections, s.corrections_mu, s.corrections_lambda) == (8, 2, 6)
+    # mu drives first, then lambda to the end: one switch (the choice at the start is none).
+    assert s.switches == 1
     assert s.coverage == pytest.approx(1.0, abs=0.01)
     # "a 1.7 m long desired path"
     assert s.traversed_length == pytest.approx(1700.0, rel=0.05)

@@ -143,7 +143,8 @@ def track(
             other = _abs_or_inf(m_p if driving is Driving.LAMBDA else n_p)
             if own > st.speed_ratio_limit and other < own:
                 driving = driving.other
-                log.switches += 1
+                # The choice at the start is a selection, not a switch of a running driver.
+                log.switches += 0 if first else 1
             if driving is Driving.LAMBDA:
                 base_d, base_o, r1, r2 = lam, mu, n, n_p
             else:

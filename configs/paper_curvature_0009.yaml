@@ -1,0 +1,1 @@
+../src/curvtrack/data/paper_curvature_0009.yaml

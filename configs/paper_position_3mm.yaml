@@ -1,0 +1,1 @@
+../src/curvtrack/data/paper_position_3mm.yaml

@@ -1,0 +1,1 @@
+../src/curvtrack/data/paper_table1.yaml

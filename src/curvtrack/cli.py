@@ -1,0 +1,210 @@
+"""The ``curvtrack`` command: ``track`` one config, ``reproduce`` the paper's Section 4.
+
+Importing this module is cheap: pandas, matplotlib and the config layer are imported by
+the commands that use them, so ``curvtrack --help`` starts fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from curvtrack import __version__
+
+if TYPE_CHECKING:
+    from curvtrack.results import TrackSummary
+
+__all__ = ["build_parser", "main"]
+
+PROG = "curvtrack"
+#: Exit codes: bad input or a failed write, and an interrupt (128 + SIGINT).
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """Usage errors in this program's one-line ``curvtrack: error: ...`` form."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_USAGE, f"{PROG}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(
+        prog=PROG,
+        description="Curvature-theory path tracking for planar two-DOF robots "
+        "(Ambike & Schmiedeler, 2008).",
+    )
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    commands = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=_ArgumentParser
+    )
+
+    track = commands.add_parser(
+        "track",
+        help="track the path of one config and write its tables and figures",
+        description="Track the path of one config; print the summary and write steps.csv, "
+        "summary.json, config.yaml (the resolved config) and the figures in DIR.",
+    )
+    track.add_argument("config", metavar="CONFIG.yaml", help="the run's config file")
+    track.add_argument(
+        "--set",
+        dest="overrides",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="override a config value by its dotted key, e.g. "
+        "tracker.position_error_limit=3 (repeatable)",
+    )
+    track.add_argument(
+        "--out", metavar="DIR", type=Path, help="output folder (default: runs/<config name>)"
+    )
+    track.add_argument(
+        "--plot",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="write fig_path.png and fig_joints_error.png (default: yes)",
+    )
+    track.set_defaults(handler=_cmd_track)
+
+    reproduce = commands.add_parser(
+        "reproduce",
+        help="run the paper's three examples and compare with its reported figures",
+        description="Run the bundled configs paper_table1, paper_curvature_0009 and "
+        "paper_position_3mm; write reproduction.csv, reproduction.md and a folder per "
+        "config in DIR, and print the table.",
+    )
+    reproduce.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=Path("results", "paper"),
+        help="output folder (default: results/paper)",
+    )
+    reproduce.set_defaults(handler=_cmd_reproduce)
+    return parser
+
+
+def _summary_lines(summary: TrackSummary) -> list[tuple[str, str]]:
+    s = summary
+    return [
+        ("steps", f"{s.steps}"),
+        (
+            "corrections",
+            f"{s.corrections} ({s.corrections_lambda} with lambda, {s.corrections_mu} with mu "
+            "driving)",
+        ),
+        ("switches", f"{s.switches}"),
+        (
+            "max position error",
+            f"{s.max_position_error:.3f} mm (overshoot {s.overshoot_pct:.1f} %)",
+        ),
+        ("rms position error", f"{s.rms_position_error:.3f} mm"),
+        ("max tangential error", f"{s.max_tangential_error_deg:.2f} deg"),
+        (
+            "coverage",
+            f"{100.0 * s.coverage:.2f} % of {s.reachable_length:.1f} mm reachable "
+            f"({s.path_length:.1f} mm path)",
+        ),
+        ("termination", s.termination),
+    ]
+
+
+def format_pairs(pairs: Sequence[tuple[str, str]]) -> str:
+    """Key/value lines with the values aligned."""
+    width = max(len(key) for key, _ in pairs)
+    return "\n".join(f"{key:<{width}}  {value}" for key, value in pairs)
+
+
+def _cmd_track(args: argparse.Namespace) -> int:
+    from curvtrack.config import load_track_config, run_track
+    from curvtrack.reproduce import write_run
+
+    config = load_track_config(args.config, args.overrides)
+    result = run_track(config)
+    out: Path = args.out if args.out is not None else Path("runs", config.name)
+    write_run(result, out, config=config.resolved(), plot=args.plot)
+    pairs = [("config", config.name), *_summary_lines(result.summary), ("output", str(out))]
+    print(format_pairs(pairs))
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from curvtrack.reproduce import reproduce, reproduction_markdown
+
+    table = reproduce(args.out)
+    print(reproduction_markdown(table), end="")
+    print(f"\nwritten to {args.out}")
+    return 0
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
+    return text or type(exc).__name__
+
+
+def _os_error_message(exc: OSError) -> str:
+    if exc.strerror and exc.filename is not None:
+        return f"{exc.strerror}: {exc.filename}"
+    return exc.strerror or _one_line(exc)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at devnull, so that flushing it at exit raises no second error."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout without a file descriptor (captured)
+        pass
+
+
+def _exit_code(code: object) -> int:
+    if code is None:
+        return 0
+    if isinstance(code, int):
+        return code
+    print(code, file=sys.stderr)  # SystemExit with a message: exit status 1
+    return 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``curvtrack`` command; return its exit status (never raises SystemExit)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors
+        return _exit_code(exc.code)
+    try:
+        # The input errors a command may raise, all reported in one line.
+        from curvtrack.config import ConfigError
+        from curvtrack.mechanisms.rr import UnreachableError
+        from curvtrack.tracker import InitialPoseError
+
+        input_errors = (ConfigError, InitialPoseError, UnreachableError)
+        try:
+            status: int = args.handler(args)
+        except input_errors as exc:
+            return _fail(_one_line(exc))
+        except BrokenPipeError:  # stdout closed early (`curvtrack ... | head`): not an error
+            _silence_stdout()
+            return 1
+        except OSError as exc:
+            return _fail(_os_error_message(exc))
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return status
+
+
+def _fail(message: str) -> int:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

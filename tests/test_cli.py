@@ -1,0 +1,363 @@
+"""The ``curvtrack`` command, run in-process through ``main(argv)``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib
+import pandas as pd
+import pytest
+import yaml
+
+from curvtrack import __version__
+from curvtrack.cli import main
+from curvtrack.config import load_track_config, packaged_config, run_track
+from curvtrack.reproduce import NOT_REPORTED, PAPER_CONFIGS, PAPER_FIGURES
+
+matplotlib.use("Agg")
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+RUN_FILES = {"steps.csv", "summary.json", "config.yaml", "fig_path.png", "fig_joints_error.png"}
+TABLE1 = packaged_config("paper_table1")
+
+
+def _files(folder: Path) -> set[str]:
+    return {p.name for p in folder.iterdir()}
+
+
+def _summary(folder: Path) -> dict[str, object]:
+    data: dict[str, object] = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    return data
+
+
+def _assert_one_line_error(err: str) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("curvtrack: error: ")
+    assert "Traceback" not in err
+
+
+@pytest.fixture
+def table1_copy(tmp_path: Path) -> Path:
+    """The bundled Table 1 config, as plain data in a file of its own."""
+    target = tmp_path / "table1.yaml"
+    target.write_text(TABLE1.read_text(encoding="utf-8"), encoding="utf-8")
+    return target
+
+
+# -- track ------------------------------------------------------------------------------------
+
+
+def test_track_writes_every_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main(["track", str(TABLE1), "--out", str(out)]) == 0
+    assert _files(out) == RUN_FILES
+    for name in ("fig_path.png", "fig_joints_error.png"):
+        data = (out / name).read_bytes()
+        assert len(data) > 1000
+        assert data.startswith(PNG_SIGNATURE)
+
+    result = run_track(load_track_config(TABLE1))
+    assert _summary(out) == result.summary.to_dict()
+    steps = pd.read_csv(out / "steps.csv")
+    expected = result.to_pandas()
+    assert list(steps.columns) == list(expected.columns)
+    pd.testing.assert_frame_equal(steps, expected, check_dtype=False)
+
+    printed = capsys.readouterr().out
+    summary = result.summary
+    assert f"steps                 {summary.steps}\n" in printed
+    assert f"{summary.corrections} ({summary.corrections_lambda} with lambda" in printed
+    assert f"{summary.max_position_error:.3f} mm (overshoot {summary.overshoot_pct:.1f} %)" in (
+        printed
+    )
+    assert summary.termination in printed
+    # Aligned: every value starts in the same column, two spaces after the longest key.
+    rows = [line for line in printed.splitlines() if line]
+    width = len("max tangential error")
+    for line in rows:
+        assert line[:width].strip(), line
+        assert line[width : width + 2] == "  ", line
+        assert line[width + 2] != " ", line
+
+
+def test_track_default_out_is_runs_config_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["track", str(TABLE1), "--no-plot"]) == 0
+    assert (tmp_path / "runs" / "paper_table1" / "summary.json").is_file()
+
+
+def test_track_resolved_config_runs_again_identically(tmp_path: Path) -> None:
+    first, second = tmp_path / "first", tmp_path / "second"
+    assert main(["track", str(TABLE1), "--out", str(first), "--no-plot"]) == 0
+    resolved = yaml.safe_load((first / "config.yaml").read_text(encoding="utf-8"))
+    assert resolved == load_track_config(TABLE1).resolved()
+    assert main(["track", str(first / "config.yaml"), "--out", str(second), "--no-plot"]) == 0
+    assert _summary(second) == _summary(first)
+    assert (second / "steps.csv").read_text() == (first / "steps.csv").read_text()
+    assert (second / "config.yaml").read_text() == (first / "config.yaml").read_text()
+
+
+def test_track_set_override_acts_as_the_setting(tmp_path: Path) -> None:
+    out = tmp_path / "limit3"
+    argv = ["track", str(TABLE1), "--set", "tracker.position_error_limit=3", "--out", str(out)]
+    assert main([*argv, "--no-plot"]) == 0
+    direct = run_track(load_track_config(packaged_config("paper_position_3mm")))
+    table1 = run_track(load_track_config(TABLE1))
+    summary = _summary(out)
+    assert summary == direct.summary.to_dict()
+    assert summary != table1.summary.to_dict()
+    resolved = yaml.safe_load((out / "config.yaml").read_text(encoding="utf-8"))
+    assert resolved["tracker"]["position_error_limit"] == 3.0
+
+
+def test_track_several_overrides(tmp_path: Path) -> None:
+    out = tmp_path / "both"
+    sets = ["tracker.curvature_limit=0.0009", "tracker.curvature_rate_limit=0.0009"]
+    argv = ["track", str(TABLE1), "--out", str(out), "--no-plot"]
+    for item in sets:
+        argv += ["--set", item]
+    assert main(argv) == 0
+    direct = run_track(load_track_config(packaged_config("paper_curvature_0009")))
+    assert _summary(out) == direct.summary.to_dict()
+
+
+def test_track_no_plot_writes_no_png(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert main(["track", str(TABLE1), "--out", str(out), "--no-plot"]) == 0
+    assert _files(out) == RUN_FILES - {"fig_path.png", "fig_joints_error.png"}
+    assert not list(out.glob("*.png"))
+
+
+# -- reproduce --------------------------------------------------------------------------------
+
+
+def test_reproduce_writes_the_table_of_direct_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "paper"
+    assert main(["reproduce", "--out", str(out)]) == 0
+    assert {"reproduction.csv", "reproduction.md", *PAPER_CONFIGS} <= _files(out)
+    table = pd.read_csv(out / "reproduction.csv")
+    assert set(table["config"]) == set(PAPER_CONFIGS)
+    for name in PAPER_CONFIGS:
+        assert _files(out / name) == RUN_FILES
+        summary = run_track(load_track_config(packaged_config(name))).summary
+        assert _summary(out / name) == summary.to_dict()
+        rows = table[table["config"] == name].set_index("source")
+        ours = rows.loc["curvtrack"]
+        assert ours["steps"] == summary.steps
+        assert ours["calculations"] == summary.corrections
+        assert ours["calculations_mu"] == summary.corrections_mu
+        assert ours["calculations_lambda"] == summary.corrections_lambda
+        assert ours["max_position_error"] == pytest.approx(summary.max_position_error)
+        assert ours["overshoot_pct"] == pytest.approx(summary.overshoot_pct)
+        paper = rows.loc["paper"]
+        reported = PAPER_FIGURES[name]
+        assert paper["steps"] == reported.steps
+        assert paper["max_position_error"] == pytest.approx(reported.max_position_error)
+        assert paper["overshoot_pct"] == pytest.approx(reported.overshoot_pct)
+
+    markdown = (out / "reproduction.md").read_text(encoding="utf-8")
+    assert markdown in capsys.readouterr().out
+    table1 = [line for line in markdown.splitlines() if "`paper_table1`" in line]
+    assert table1 == ["| Table 1 (`paper_table1`) | paper | 115 | 8 | 2 | 6 | 12.30 | 20.0 |"]
+    # Figures the paper does not report are shown as not reported.
+    curvature = next(line for line in markdown.splitlines() if "`paper_curvature_0009`" in line)
+    assert curvature.split(" | ")[3:6] == [NOT_REPORTED] * 3
+    first = run_track(load_track_config(TABLE1)).summary
+    our_line = markdown.splitlines()[markdown.splitlines().index(table1[0]) + 1]
+    assert our_line == (
+        f"|  | curvtrack | {first.steps} | {first.corrections} | {first.corrections_mu} "
+        f"| {first.corrections_lambda} | {first.max_position_error:.2f} "
+        f"| {first.overshoot_pct:.1f} |"
+    )
+
+
+def test_paper_figures_derived_from_the_reported_ones() -> None:
+    # 4.8 % over the 10 mm limit, and 3.8 mm over the 3 mm limit.
+    curvature = PAPER_FIGURES["paper_curvature_0009"]
+    assert curvature.max_position_error == pytest.approx(10.0 * 1.048)
+    position = PAPER_FIGURES["paper_position_3mm"]
+    assert position.overshoot_pct == pytest.approx(100.0 * (3.8 - 3.0) / 3.0, abs=0.05)
+
+
+# -- bad input --------------------------------------------------------------------------------
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "nope.yaml"
+    assert main(["track", str(missing), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    assert "nope.yaml" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_malformed_yaml(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nmechanism: [1,\n", encoding="utf-8")
+    assert main(["track", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    assert "bad.yaml" in err
+
+
+def test_unknown_key(table1_copy: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = yaml.safe_load(table1_copy.read_text(encoding="utf-8"))
+    data["tracker"]["position_eror_limit"] = 3.0
+    table1_copy.write_text(yaml.safe_dump(data), encoding="utf-8")
+    assert main(["track", str(table1_copy), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    assert "position_eror_limit" in err
+
+
+@pytest.mark.parametrize(
+    ("override", "named"),
+    [
+        ("tracker.position_error_limit", "tracker.position_error_limit"),
+        ("tracker.position_error_limit=ten", "position_error_limit"),
+        ("tracker.position_error_limit=-1", "position_error_limit"),
+        ("tracker.no_such_setting=1", "no_such_setting"),
+    ],
+)
+def test_bad_set(
+    override: str, named: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "o"
+    assert main(["track", str(TABLE1), "--set", override, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    assert named in err
+    assert not out.exists()
+
+
+def test_unreachable_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A path starting 2 m out, twice the arm's reach.
+    argv = ["track", str(TABLE1), "--set", "path.x_start=2000", "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    assert "path" in err
+
+
+def test_initial_pose_off_the_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["track", str(TABLE1), "--set", "mechanism.mu0_deg=60", "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    _assert_one_line_error(capsys.readouterr().err)
+
+
+def test_unwritable_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder", encoding="utf-8")
+    assert main(["track", str(TABLE1), "--out", str(blocker / "run"), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    assert str(blocker) in err
+
+
+def test_keyboard_interrupt(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import curvtrack.config
+
+    def interrupted(config: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(curvtrack.config, "run_track", interrupted)
+    assert main(["track", str(TABLE1), "--out", str(tmp_path / "o")]) == 130
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == ["curvtrack: interrupted"]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        [],
+        ["frobnicate"],
+        ["track"],
+        ["track", "a.yaml", "--plot=yes"],
+        ["reproduce", "--bogus"],
+    ],
+)
+def test_usage_errors_return_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith("curvtrack: error: ")
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["track", "--help"], ["reproduce", "--help"]])
+def test_help_exits_0(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 0
+    assert "usage: curvtrack" in capsys.readouterr().out
+
+
+def test_track_help_lists_the_options(capsys: pytest.CaptureFixture[str]) -> None:
+    main(["track", "--help"])
+    text = capsys.readouterr().out
+    for option in ("--set", "--out", "--plot", "--no-plot"):
+        assert option in text
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"curvtrack {__version__}"
+
+
+# -- start-up ---------------------------------------------------------------------------------
+
+
+def _modules_after(code: str) -> set[str]:
+    probe = f"{code}\nimport sys\nprint('\\n'.join(sorted(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True)
+    return set(done.stdout.split())
+
+
+@pytest.mark.parametrize(
+    "code",
+    [
+        "import curvtrack.cli",
+        "from curvtrack.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass",
+    ],
+)
+def test_start_up_imports_neither_pandas_nor_matplotlib(code: str) -> None:
+    loaded = _modules_after(code)
+    assert "curvtrack.cli" in loaded
+    heavy = {m for m in loaded if m.split(".")[0] in {"pandas", "matplotlib", "pydantic"}}
+    assert not heavy
+    assert "curvtrack.config" not in loaded
+
+
+def test_console_script_runs() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "curvtrack.cli", "--version"],
+        check=False,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0
+    assert done.stdout.strip() == f"curvtrack {__version__}"
+
+
+def test_reproduce_from_python_without_writing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from curvtrack.reproduce import reproduce
+
+    monkeypatch.chdir(tmp_path)
+    table = reproduce(plot=False)
+    assert not list(tmp_path.iterdir())
+    assert list(table["source"]) == ["paper", "curvtrack"] * len(PAPER_CONFIGS)
+    assert list(dict.fromkeys(table["config"])) == list(PAPER_CONFIGS)
+    assert str(table["steps"].dtype) == "Int64"
+    paper = table[table["source"] == "paper"].set_index("config")
+    assert pd.isna(paper.loc["paper_curvature_0009", "calculations"])
+    assert pd.isna(paper.loc["paper_position_3mm", "calculations_mu"])
+    assert paper.loc["paper_position_3mm", "calculations"] == 12

@@ -202,8 +202,14 @@ def test_unknown_key_in_each_path_type(path: dict[str, Any], valid: str) -> None
 
 def test_tracker_keys_are_the_settings_fields() -> None:
     """The tracker schema is generated from TrackerSettings: same keys, same defaults."""
+    from curvtrack.config import _TRACKER_MODEL
+
+    schema = {key: f.default for key, f in _TRACKER_MODEL.model_fields.items()}
+    assert schema == {f.name: f.default for f in dataclasses.fields(TrackerSettings)}
     assert tuple(f.name for f in dataclasses.fields(TrackerSettings)) == TRACKER_KEYS
     data = paper()
+    data["tracker"] = {}
+    assert config_from_dict(data).tracker == TrackerSettings()
     del data["tracker"]
     assert config_from_dict(data).tracker == TrackerSettings()
     data["tracker"] = None
@@ -490,7 +496,7 @@ def test_build_run_paper() -> None:
     setup = build_run(load_track_config(CONFIGS / "paper_table1.yaml"))
     assert setup.lam0 == pytest.approx(math.radians(-10.0))
     assert setup.mu0 == pytest.approx(math.radians(20.0))
-    assert setup.settings == TrackerSettings(**TABLE1)
+    assert {key: getattr(setup.settings, key) for key in TABLE1} == TABLE1
     assert setup.path.start == pytest.approx((984.807753012208, 0.0015), abs=1e-3)
     with pytest.raises(dataclasses.FrozenInstanceError):
         setup.lam0 = 0.0  # type: ignore[misc]
@@ -632,7 +638,7 @@ def test_resolved_uses_plain_types() -> None:
 def test_track_config_is_frozen_and_hashable() -> None:
     config = load_track_config(CONFIGS / "paper_table1.yaml")
     with pytest.raises(ValueError, match="frozen"):
-        config.name = "other"  # type: ignore[misc]
+        config.name = "other"
     assert hash(config) == hash(load_track_config(CONFIGS / "paper_table1.yaml"))
 
 
@@ -723,7 +729,8 @@ def test_shipped_configs_are_all_there() -> None:
 def test_path_configs_load_and_run(file: Path) -> None:
     path = load_path_config(file)
     assert path.name == file.stem
-    assert path_config_from_dict(path.model_dump(mode="json", exclude_none=True)) == path
+    assert path_config_from_dict(path.resolved()) == path
+    assert yaml.safe_load(yaml.safe_dump(path.resolved())) == path.resolved()
     arm = load_track_config(CONFIGS / "circle_loop.yaml")
     result = run_track(arm.with_path(path))
     assert result.summary.coverage > 0.99

@@ -212,12 +212,16 @@ def _read_yaml_file(source: str | Path) -> tuple[object, str, Path]:
 
 # -- the schema -----------------------------------------------------------------------------
 
-#: The path types of the ``path.type`` tag.
-PATH_TYPES = ("polynomial", "circle", "line", "waypoints")
-
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+    def resolved(self) -> dict[str, Any]:
+        """The section as plain YAML-serialisable data: defaults filled in, enums as
+        strings, file paths absolute, unset options left out. Validating it again gives an
+        equal section."""
+        data: dict[str, Any] = self.model_dump(mode="json", exclude_none=True)
+        return data
 
 
 def _point(value: object) -> object:
@@ -396,6 +400,9 @@ _PATH_MODELS: dict[str, type[_PathSection]] = {
     "waypoints": WaypointsPathConfig,
 }
 
+#: The path types of the ``path.type`` tag.
+PATH_TYPES: tuple[str, ...] = tuple(_PATH_MODELS)
+
 
 def _tracker_model() -> type[BaseModel]:
     """The strict schema of the tracker section, generated from TrackerSettings' fields so
@@ -439,7 +446,11 @@ def _tracker_settings(value: object) -> object:
 
 
 class TrackConfig(_Section):
-    """A whole track config: ``name``, ``mechanism``, ``path`` and ``tracker``."""
+    """A whole track config: ``name``, ``mechanism``, ``path`` and ``tracker``.
+
+    :meth:`resolved` gives every tracker setting, so ``config_from_dict(c.resolved()) == c``
+    and its YAML dump (:meth:`to_yaml`) loads to an equal config from any directory.
+    """
 
     name: _Name
     mechanism: RRMechanismConfig
@@ -448,12 +459,6 @@ class TrackConfig(_Section):
         default_factory=TrackerSettings
     )
 
-    def resolved(self) -> dict[str, Any]:
-        """The config as plain YAML-serialisable data: every tracker setting filled in,
-        enums as strings, file paths absolute. ``config_from_dict`` of it equals ``self``."""
-        data: dict[str, Any] = self.model_dump(mode="json", exclude_none=True)
-        return data
-
     def to_yaml(self) -> str:
         """:meth:`resolved` as a YAML document, keys in schema order."""
         return yaml.safe_dump(self.resolved(), sort_keys=False)
@@ -461,7 +466,7 @@ class TrackConfig(_Section):
     def with_path(self, path: PathConfig) -> TrackConfig:
         """The same run on another path (validated again as a whole)."""
         data = self.resolved()
-        data["path"] = path.model_dump(mode="json", exclude_none=True)
+        data["path"] = path.resolved()
         return config_from_dict(data)
 
 

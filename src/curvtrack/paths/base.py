@@ -55,6 +55,9 @@ class DesiredPath(ABC):
 
     #: Number of table segments for arc length and the global closest-point search.
     table_segments: int = 512
+    #: Arc length (mm) before the end of a closed path within which a global search
+    #: answers with the start: well above rounding, well below a tracking step.
+    seam_tolerance: float = 1e-6
 
     def __init__(self, *, name: str, u_start: float, u_end: float, closed: bool = False) -> None:
         if not u_end > u_start:
@@ -159,44 +162,101 @@ class DesiredPath(ABC):
         return u
 
     def _search(self, x: float, y: float, grid: list[float]) -> float:
-        best_k, best_d = 0, math.inf
-        for k, u in enumerate(grid):
+        """Closest point to ``(x, y)`` over the increasing samples ``grid``.
+
+        Every sampled local minimum that could beat the best sample is refined, not only the
+        best sample: where two branches of the path (a hairpin, a figure-eight) are nearly
+        as close, the best sample can sit on the wrong one; and on a closed path the start
+        sample wins the tie with the end sample even when C is just before the end.
+        """
+        pts = [self.point(u) for u in grid]
+        dist = [math.hypot(px - x, py - y) for px, py in pts]
+        last = len(grid) - 1
+        best_k = min(range(last + 1), key=dist.__getitem__)
+        best_u, best_d = grid[best_k], dist[best_k]
+        for k in range(last + 1):
+            left, right = max(k - 1, 0), min(k + 1, last)
+            if dist[k] > dist[left] or dist[k] > dist[right]:
+                continue
+            # The distance changes no faster than the arc length, and the arc between
+            # samples is about the chord: a bracket farther than the best by more than its
+            # spacing cannot hold a closer point.
+            spacing = max(math.dist(pts[left], pts[k]), math.dist(pts[k], pts[right]))
+            if dist[k] - spacing > best_d:
+                continue
+            u = self._refine(x, y, grid[left], grid[k], grid[right])
             px, py = self.point(u)
-            d = (px - x) ** 2 + (py - y) ** 2
+            d = math.hypot(px - x, py - y)
             if d < best_d:
-                best_k, best_d = k, d
-        lo = grid[max(best_k - 1, 0)]
-        hi = grid[min(best_k + 1, len(grid) - 1)]
-        u = self._refine(x, y, lo, grid[best_k], hi)
-        # The refined point can only improve on the best sample.
+                best_u, best_d = u, d
+        return best_u
+
+    def _descend(self, x: float, y: float, inner: float, edge: float) -> float:
+        """Follow the distance downhill from ``edge`` onwards, away from ``inner``.
+
+        For when C moved farther than the window allowed for. Steps double up to the table's
+        spacing, the resolution the global search relies on too, so the walk costs at most
+        a global search and cannot leap to another branch across a gap the table resolves.
+        """
+        direction = 1.0 if edge > inner else -1.0
+        limit = self.u_end if direction > 0.0 else self.u_start
+        step_max = (self.u_end - self.u_start) / self.table_segments
+        step = min(abs(edge - inner), step_max)
+        a, b = inner, edge
+        bx, by = self.point(b)
+        db = math.hypot(bx - x, by - y)
+        while True:
+            c = b + direction * step
+            c = min(c, limit) if direction > 0.0 else max(c, limit)
+            cx, cy = self.point(c)
+            dc = math.hypot(cx - x, cy - y)
+            if dc >= db or c == limit:
+                break
+            a, b, db = b, c, dc
+            step = min(2.0 * step, step_max)
+        if dc < db:  # still downhill at the end of the path
+            return c
+        lo, hi = min(a, c), max(a, c)
+        u = self._refine(x, y, lo, b, hi)
         px, py = self.point(u)
-        return u if (px - x) ** 2 + (py - y) ** 2 <= best_d else grid[best_k]
+        return u if math.hypot(px - x, py - y) <= db else b
+
+    def _snap_seam(self, u: float) -> float:
+        """On a closed path the seam is both ends; a global search there answers the start.
+
+        Otherwise a tracker started on the seam would find itself at the end at once.
+        """
+        if self.closed and (self.u_end - u) * self._speed(self.u_end) <= self.seam_tolerance:
+            return self.u_start
+        return u
 
     def closest(
         self, x: float, y: float, u_hint: float | None = None, window: float = 0.0
     ) -> float:
         """Parameter of the point E of the path closest to ``(x, y)``.
 
-        Without ``u_hint`` the whole path is searched. With it, only the arc within
-        ``window`` mm of ``u_hint`` is (widened while the minimum sits on its edge), so a
-        tracker that moves a bounded distance per step pays O(1) per step and never jumps to
-        another branch of a closed or self-approaching path.
+        Without ``u_hint`` the whole path is searched (on a closed path the seam counts as
+        the start). With it, only the arc within about ``window`` mm of ``u_hint`` is; when
+        the closest point there is on the window's edge, the search follows the distance
+        downhill along the path from that edge. So a tracker that moves a bounded distance
+        per step pays O(1) per step and never jumps to another branch of a closed or
+        self-approaching path, nor back across the seam of a closed one.
         """
         if u_hint is None:
-            knots = self._table()[0]
-            return self._search(x, y, knots)
-        speed = self._speed(u_hint)
-        du = max(window, 1e-6) / speed
-        for _ in range(40):
-            lo = max(self.u_start, u_hint - du)
-            hi = min(self.u_end, u_hint + du)
-            grid = [lo + (hi - lo) * k / 8 for k in range(9)]
-            u = self._search(x, y, grid)
-            interior_lo = u > grid[0] or lo == self.u_start
-            interior_hi = u < grid[-1] or hi == self.u_end
-            if interior_lo and interior_hi:
-                return u
-            du *= 2.0
+            return self._snap_seam(self._search(x, y, self._table()[0]))
+        hint = min(max(u_hint, self.u_start), self.u_end)
+        du = max(window, 1e-6) / self._speed(hint)
+        lo = max(self.u_start, hint - du)
+        hi = min(self.u_end, hint + du)
+        # No coarser than the table, whose resolution the global search relies on.
+        n = max(8, math.ceil(self.table_segments * (hi - lo) / (self.u_end - self.u_start)))
+        grid = [lo + (hi - lo) * k / n for k in range(n)] + [hi]
+        u = self._search(x, y, grid)
+        edge_tol = 1e-9 * (hi - lo)
+        if u - lo <= edge_tol and lo > self.u_start:
+            return self._descend(x, y, grid[1], lo)
+        if hi - u <= edge_tol and hi < self.u_end:
+            return self._descend(x, y, grid[-2], hi)
         return u
 
     def sample(self, num: int = 400) -> tuple[list[float], list[float]]:

@@ -1,0 +1,174 @@
+"""A smooth cubic spline through waypoints, and a reader for waypoint CSV files."""
+
+from __future__ import annotations
+
+import bisect
+import csv
+import itertools
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from curvtrack.paths.base import DesiredPath
+
+__all__ = ["WaypointsPath", "read_waypoints_csv"]
+
+#: Below this speed (mm of path per mm of chord parameter; about 1 away from cusps) the
+#: spline has a cusp, where the tangent and the curvature are undefined.
+_MIN_SPEED = 1e-6
+
+# Per segment: x and y coefficients, highest power first, in ``s = u - knot``.
+_Coefficients = tuple[float, float, float, float, float, float, float, float]
+
+
+class WaypointsPath(DesiredPath):
+    """The cubic spline through ``points``, travelled from the first point to the last.
+
+    The parameter is the cumulative chord length (mm), so the speed stays near 1. The end
+    conditions are natural, or periodic when the first and last points are the same: then
+    the path is a closed, C2 loop. Two points give the straight segment between them.
+    """
+
+    def __init__(self, points: Sequence[tuple[float, float]], *, name: str = "waypoints") -> None:
+        pts = [(float(x), float(y)) for x, y in points]
+        _check_points(pts)
+        self.points = tuple(pts)
+        chords = [math.dist(p, q) for p, q in itertools.pairwise(pts)]
+        knots = list(itertools.accumulate(chords, initial=0.0))
+        closed = len(pts) > 2 and pts[0] == pts[-1]
+        if len(pts) == 2:
+            (x0, y0), (x1, y1) = pts
+            coefficients = [
+                _segment((0.0, 0.0, (x1 - x0) / knots[1], x0), (0.0, 0.0, (y1 - y0) / knots[1], y0))
+            ]
+        else:
+            spline = CubicSpline(
+                np.array(knots), np.array(pts), bc_type="periodic" if closed else "natural"
+            )
+            c = spline.c  # indexed (power from 3 down to 0, segment, coordinate)
+            coefficients = [_segment(c[:, k, 0], c[:, k, 1]) for k in range(len(chords))]
+            knots = [float(v) for v in spline.x]
+        self._spline_knots = tuple(knots)
+        self._coefficients: tuple[_Coefficients, ...] = tuple(coefficients)
+        _check_speed(self._spline_knots, self._coefficients)
+        super().__init__(name=name, u_start=knots[0], u_end=knots[-1], closed=closed)
+
+    def breakpoints(self) -> list[float]:
+        return list(self._spline_knots[1:-1])
+
+    def derivatives(
+        self, u: float
+    ) -> tuple[float, float, float, float, float, float, float, float]:
+        knots = self._spline_knots
+        k = min(max(bisect.bisect_right(knots, u) - 1, 0), len(knots) - 2)
+        s = u - knots[k]
+        a3, a2, a1, a0, b3, b2, b1, b0 = self._coefficients[k]
+        return (
+            ((a3 * s + a2) * s + a1) * s + a0,
+            ((b3 * s + b2) * s + b1) * s + b0,
+            (3.0 * a3 * s + 2.0 * a2) * s + a1,
+            (3.0 * b3 * s + 2.0 * b2) * s + b1,
+            6.0 * a3 * s + 2.0 * a2,
+            6.0 * b3 * s + 2.0 * b2,
+            6.0 * a3,
+            6.0 * b3,
+        )
+
+
+def _segment(xs: Sequence[float], ys: Sequence[float]) -> _Coefficients:
+    a3, a2, a1, a0 = (float(v) for v in xs)
+    b3, b2, b1, b0 = (float(v) for v in ys)
+    return a3, a2, a1, a0, b3, b2, b1, b0
+
+
+def _check_points(pts: list[tuple[float, float]]) -> None:
+    if len(pts) < 2:
+        raise ValueError(f"`points` must hold at least two points, but got {len(pts)}.")
+    for i, (x, y) in enumerate(pts):
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"`points` must be finite, but got points[{i}]={(x, y)!r}.")
+    for i, (p, q) in enumerate(itertools.pairwise(pts)):
+        if p == q:
+            raise ValueError(f"`points[{i}] != points[{i + 1}]` must hold, but both are {p!r}.")
+    if len(pts) == 3 and pts[0] == pts[-1]:
+        raise ValueError(
+            f"`points` must hold at least three distinct points to close a loop, but got {pts!r}."
+        )
+
+
+def _check_speed(knots: tuple[float, ...], coefficients: tuple[_Coefficients, ...]) -> None:
+    """Reject a spline whose speed vanishes: points that double back give a cusp."""
+    for k, (a3, a2, a1, _, b3, b2, b1, _) in enumerate(coefficients):
+        h = knots[k + 1] - knots[k]
+        dx, dy = np.array([3.0 * a3, 2.0 * a2, a1]), np.array([3.0 * b3, 2.0 * b2, b1])
+        speed2 = np.polyadd(np.polymul(dx, dx), np.polymul(dy, dy))
+        # The minimum of the squared speed is at an end or where its derivative vanishes.
+        candidates = [0.0, h]
+        derivative = np.polyder(speed2)
+        if np.any(derivative != 0.0):
+            roots = np.roots(np.trim_zeros(derivative, "f"))
+            candidates += [float(r.real) for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < h]
+        lowest = min(float(np.polyval(speed2, s)) for s in candidates)
+        if lowest < _MIN_SPEED**2:
+            raise ValueError(
+                f"`points` must not double back, but the spline has a cusp between "
+                f"points[{k}] and points[{k + 1}]."
+            )
+
+
+def read_waypoints_csv(file: str | Path) -> list[tuple[float, float]]:
+    """The ``(x, y)`` rows of a CSV file with a header naming columns ``x`` and ``y``.
+
+    Other columns are ignored. Errors name the file and the problem in one line; rows are
+    counted from 1 for the first row after the header.
+    """
+    path = Path(file)
+    if not path.is_file():
+        raise FileNotFoundError(f"waypoints file {str(path)!r} does not exist.")
+    with path.open(newline="", encoding="utf-8-sig") as handle:
+        reader = csv.reader(handle)
+        header = next(reader, None)
+        if header is None:
+            raise ValueError(f"waypoints file {str(path)!r} is empty: expected a header with x, y.")
+        columns = [name.strip() for name in header]
+        for key in ("x", "y"):
+            if key not in columns:
+                raise ValueError(
+                    f"waypoints file {str(path)!r} has no column {key!r} (columns: {columns})."
+                )
+        ix, iy = columns.index("x"), columns.index("y")
+        points = []
+        for row_number, row in enumerate(reader, start=1):
+            if not row:
+                continue
+            points.append(
+                (
+                    _number(row, ix, "x", path, row_number),
+                    _number(row, iy, "y", path, row_number),
+                )
+            )
+    if len(points) < 2:
+        raise ValueError(
+            f"waypoints file {str(path)!r} must hold at least two rows, but holds {len(points)}."
+        )
+    return points
+
+
+def _number(row: list[str], index: int, key: str, path: Path, row_number: int) -> float:
+    text = row[index].strip() if index < len(row) else ""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(
+            f"waypoints file {str(path)!r}, row {row_number}: {key} must be a number, "
+            f"but got {text!r}."
+        ) from None
+    if not math.isfinite(value):
+        raise ValueError(
+            f"waypoints file {str(path)!r}, row {row_number}: {key} must be finite, "
+            f"but got {text!r}."
+        )
+    return value

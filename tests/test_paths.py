@@ -1,0 +1,490 @@
+"""Desired paths, checked against brute force, quadrature and finite differences."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from curvtrack.paths import (
+    CirclePath,
+    DesiredPath,
+    LinePath,
+    PolynomialPath,
+    WaypointsPath,
+    read_waypoints_csv,
+)
+
+#: Samples of the brute-force closest-point search.
+DENSE = 200_001
+#: Distance (mm) by which a search may fall short of the best dense sample: rounding only,
+#: since the search refines to a stationary point and the samples cannot beat it.
+CLOSEST_TOL = 1e-9
+
+
+# -- helpers ------------------------------------------------------------------------------
+class Dense:
+    """``DENSE`` samples of a path, for brute-force closest points."""
+
+    def __init__(self, path: DesiredPath) -> None:
+        self.path = path
+        self.u = np.linspace(path.u_start, path.u_end, DENSE)
+        self.xy = np.array([path.point(float(u)) for u in self.u])
+
+    def nearest(self, x: float, y: float, lo: float = -math.inf, hi: float = math.inf) -> float:
+        """Smallest sampled distance to ``(x, y)`` among the samples with ``lo <= u <= hi``."""
+        mask = (self.u >= lo) & (self.u <= hi)
+        d = np.hypot(self.xy[mask, 0] - x, self.xy[mask, 1] - y)
+        return float(d.min())
+
+
+def distance(path: DesiredPath, u: float, x: float, y: float) -> float:
+    px, py = path.point(u)
+    return math.hypot(px - x, py - y)
+
+
+def normal_offset(path: DesiredPath, u: float, offset: float) -> tuple[float, float]:
+    """The point ``offset`` mm to the left of the path at ``u``."""
+    e = path.at(u)
+    return e.x - offset * e.ty, e.y + offset * e.tx
+
+
+def random_queries(path: DesiredPath, rng: random.Random, count: int, spread: float) -> list:
+    """Points within about ``spread`` mm of random points of the path."""
+    out = []
+    for _ in range(count):
+        u = rng.uniform(path.u_start, path.u_end)
+        x, y = path.point(u)
+        out.append((x + rng.uniform(-spread, spread), y + rng.uniform(-spread, spread)))
+    return out
+
+
+def check_global(path: DesiredPath, queries: list) -> None:
+    dense = Dense(path)
+    for x, y in queries:
+        u = path.closest(x, y)
+        assert path.u_start <= u <= path.u_end
+        assert distance(path, u, x, y) <= dense.nearest(x, y) + CLOSEST_TOL, (x, y, u)
+
+
+def walk(
+    path: DesiredPath,
+    amplitude: float,
+    rng: random.Random,
+    *,
+    neighbourhood: float,
+    window_scale: float = 1.0,
+) -> list[float]:
+    """Walk a query along a copy of the path offset by up to ``amplitude`` mm, warm-started
+    as the tracker does; check every answer against brute force within ``neighbourhood`` mm
+    of arc of the point the query was made from. Returns the answers."""
+    dense = Dense(path)
+    u_base = path.u_start
+    x, y = normal_offset(path, u_base, 0.0)
+    u = path.closest(x, y)
+    answers = [u]
+    err = distance(path, u, x, y)
+    while u_base < path.u_end:
+        u_base = min(path.u_end, u_base + rng.uniform(0.2, 2.0) / path._speed(u_base))
+        offset = amplitude * math.sin(7.0 * path.arc_length(u_base) / path.length * math.pi)
+        nx, ny = normal_offset(path, u_base, offset)
+        moved = math.hypot(nx - x, ny - y)
+        x, y = nx, ny
+        u = path.closest(x, y, u_hint=u, window=window_scale * (2.0 * (moved + err) + 1.0))
+        err = distance(path, u, x, y)
+        du = neighbourhood / path._speed(u_base)
+        local = dense.nearest(x, y, u_base - du, u_base + du)
+        assert err <= local + CLOSEST_TOL, (u_base, u, err, local)
+        assert abs(path.arc_length(u) - path.arc_length(u_base)) < neighbourhood
+        answers.append(u)
+    return answers
+
+
+def quad_length(path: DesiredPath, a: float, b: float) -> float:
+    points = [k for k in path.breakpoints() if a < k < b]
+    value, _ = quad(path._speed, a, b, points=points or None, limit=500, epsabs=1e-12)
+    return float(value)
+
+
+def tangent_angle(path: DesiredPath, u: float) -> float:
+    e = path.at(u)
+    return math.atan2(e.ty, e.tx)
+
+
+def check_differential(path: DesiredPath, us: list[float], h: float = 1e-3) -> None:
+    """Tangent from positions, curvature from tangent angle, and its rate from curvature, by
+    central differences over the arc length (``h`` in mm) computed by quadrature."""
+    for u in us:
+        du = h / path._speed(u)
+        a, b = u - du, u + du
+        ds = quad_length(path, a, b)
+        e = path.at(u)
+        (xa, ya), (xb, yb) = path.point(a), path.point(b)
+        assert math.hypot(e.tx, e.ty) == pytest.approx(1.0, abs=1e-14)
+        assert e.tx == pytest.approx((xb - xa) / ds, abs=1e-6)
+        assert e.ty == pytest.approx((yb - ya) / ds, abs=1e-6)
+        turn = math.remainder(tangent_angle(path, b) - tangent_angle(path, a), 2.0 * math.pi)
+        assert e.curvature == pytest.approx(turn / ds, rel=1e-5, abs=1e-9)
+        rate = (path.at(b).curvature - path.at(a).curvature) / ds
+        assert e.curvature_rate == pytest.approx(rate, rel=1e-4, abs=1e-9)
+
+
+def away_from_knots(path: DesiredPath, count: int, margin: float) -> list[float]:
+    """``count`` parameters spread over the path, at least ``margin`` from every knot."""
+    knots = [path.u_start, *path.breakpoints(), path.u_end]
+    us = np.linspace(path.u_start, path.u_end, count + 2)[1:-1]
+    return [float(u) for u in us if min(abs(u - k) for k in knots) > margin]
+
+
+def hairpin() -> WaypointsPath:
+    """Two nearly parallel branches 2 mm apart, joined by a tight turn; the branches'
+    waypoints differ, so their samples do not line up."""
+    return WaypointsPath(
+        [(0.0, 0.0), (60.0, 0.3), (100.0, 0.0), (104.0, 1.0), (100.0, 2.0), (37.0, 1.8),
+         (0.0, 2.1)],
+        name="hairpin",
+    )  # fmt: skip
+
+
+def figure_eight(start: float) -> WaypointsPath:
+    """A closed lemniscate of Gerono (60 mm), from the parameter ``start``."""
+    ts = [start + 2.0 * math.pi * k / 24 for k in range(24)]
+    pts = [(60.0 * math.sin(t), 60.0 * math.sin(t) * math.cos(t)) for t in ts]
+    return WaypointsPath([*pts, pts[0]], name="figure-eight")
+
+
+@pytest.fixture
+def rng() -> random.Random:
+    return random.Random(20080101)
+
+
+# -- circle ---------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("start_deg", "sweep_deg"), [(30.0, 120.0), (200.0, -250.0), (-90.0, 360.0), (10.0, -360.0)]
+)
+def test_circle_closest_matches_brute_force(
+    rng: random.Random, start_deg: float, sweep_deg: float
+) -> None:
+    path = CirclePath((40.0, -15.0), 80.0, start_deg, sweep_deg)
+    around = [
+        (40.0 + r * math.cos(t), -15.0 + r * math.sin(t))
+        for r, t in ((rng.uniform(1.0, 200.0), rng.uniform(0.0, 7.0)) for _ in range(150))
+    ]
+    check_global(path, random_queries(path, rng, 100, 10.0) + around)
+
+
+def test_circle_closest_with_hint_unwraps_to_the_nearest_branch() -> None:
+    path = CirclePath((0.0, 0.0), 10.0, 0.0, 360.0)
+    # The angle 0.1 rad is both u=0.1 and u=2 pi + 0.1: the hint picks, and the arc clamps.
+    x, y = 10.0 * math.cos(0.1), 10.0 * math.sin(0.1)
+    assert path.closest(x, y, u_hint=0.3) == pytest.approx(0.1, abs=1e-14)
+    assert path.closest(x, y, u_hint=2.0 * math.pi - 0.05) == path.u_end
+    x, y = 10.0 * math.cos(-0.1), 10.0 * math.sin(-0.1)
+    assert path.closest(x, y, u_hint=0.05) == path.u_start
+    assert path.closest(x, y, u_hint=6.0) == pytest.approx(2.0 * math.pi - 0.1, abs=1e-14)
+    assert path.closest(0.0, 0.0, u_hint=1.5) == 1.5
+
+
+def test_circle_closest_without_hint_outside_the_arc_takes_the_nearer_end() -> None:
+    path = CirclePath((0.0, 0.0), 10.0, 0.0, 90.0)
+    assert path.closest(10.0, -1.0) == path.u_start
+    assert path.closest(-1.0, 10.0) == path.u_end
+    assert path.closest(-5.0, -5.0) == path.u_start  # opposite the middle: a tie
+    assert path.closest(0.0, 0.0) == path.u_start
+
+
+def test_closed_circle_is_tracked_once_round(rng: random.Random) -> None:
+    path = CirclePath((5.0, 5.0), 30.0, 45.0, -360.0)
+    assert path.closed
+    answers = walk(path, 1.5, rng, neighbourhood=5.0)
+    assert all(b >= a - 1e-12 for a, b in itertools.pairwise(answers))
+    assert answers[0] == 0.0
+    assert answers[-1] == path.u_end
+
+
+def test_closed_circle_seam_belongs_to_the_start() -> None:
+    path = CirclePath((0.0, 0.0), 10.0, 0.0, 360.0)
+    # Just behind the start by rounding: the start, or a tracker would end at once.
+    assert path.closest(10.0, -1e-12) == path.u_start
+    assert path.closest(10.0, 0.0) == path.u_start
+    assert path.closest(10.0, -1e-3) == pytest.approx(path.u_end - 1e-4, abs=1e-12)
+
+
+@pytest.mark.parametrize("sweep_deg", [75.0, -300.0, 360.0])
+def test_circle_geometry(sweep_deg: float) -> None:
+    radius = 25.0
+    path = CirclePath((-3.0, 7.0), radius, 100.0, sweep_deg)
+    sign = math.copysign(1.0, sweep_deg)
+    assert path.length == pytest.approx(radius * math.radians(abs(sweep_deg)), rel=1e-15)
+    assert path.closed is (abs(sweep_deg) == 360.0)
+    for u in np.linspace(path.u_start, path.u_end, 37):
+        e = path.at(float(u))
+        assert e.curvature == sign / radius
+        assert e.curvature_rate == 0.0
+        assert math.hypot(e.x + 3.0, e.y - 7.0) == pytest.approx(radius, rel=1e-15)
+        # The generic formulas from the derivatives agree with the closed forms.
+        assert tuple(DesiredPath.at(path, float(u))) == pytest.approx(tuple(e), abs=1e-13)
+        assert path.arc_length(float(u)) == pytest.approx(
+            quad_length(path, 0.0, float(u)), abs=1e-6
+        )
+    check_differential(path, [float(u) for u in np.linspace(0.1, path.u_end - 0.1, 9)])
+    start = path.at(0.0)
+    assert (start.x, start.y) == pytest.approx(
+        (
+            -3.0 + radius * math.cos(math.radians(100.0)),
+            7.0 + radius * math.sin(math.radians(100.0)),
+        )
+    )
+    # Along travel: counter-clockwise for a positive sweep, so the centre is on the left.
+    assert -start.ty * (-3.0 - start.x) + start.tx * (7.0 - start.y) == pytest.approx(sign * radius)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"radius": 0.0}, r"`radius > 0` must hold, but got radius=0\.0\."),
+        ({"radius": -2.0}, r"`radius > 0` must hold, but got radius=-2\.0\."),
+        ({"radius": math.inf}, r"`radius` must be finite, but got radius=inf\."),
+        ({"sweep_deg": 0.0}, r"`sweep_deg != 0` must hold, but got sweep_deg=0\.0\."),
+        ({"sweep_deg": -360.5}, r"`\|sweep_deg\| <= 360` must hold, but got sweep_deg=-360\.5\."),
+        ({"sweep_deg": math.nan}, r"`sweep_deg` must be finite, but got sweep_deg=nan\."),
+        ({"start_deg": math.nan}, r"`start_deg` must be finite, but got start_deg=nan\."),
+        ({"center": (0.0, math.inf)}, r"`center` must be finite, but got center=\(0\.0, inf\)\."),
+    ],
+)
+def test_circle_validation(kwargs: dict, match: str) -> None:
+    args = {"center": (0.0, 0.0), "radius": 1.0, "start_deg": 0.0, "sweep_deg": 90.0} | kwargs
+    with pytest.raises(ValueError, match=match):
+        CirclePath(**args)
+
+
+# -- line -------------------------------------------------------------------------------------
+def test_line(rng: random.Random) -> None:
+    path = LinePath(start=(3.0, -4.0), end=(-9.0, 12.0), name="l")
+    assert path.length == 20.0
+    assert path.end == pytest.approx((-9.0, 12.0), abs=1e-14)
+    e = path.at(7.0)
+    assert (e.x, e.y, e.tx, e.ty, e.curvature, e.curvature_rate) == pytest.approx(
+        (3.0 - 0.6 * 7.0, -4.0 + 0.8 * 7.0, -0.6, 0.8, 0.0, 0.0), abs=1e-14
+    )
+    assert path.arc_length(7.0) == 7.0
+    assert path.arc_length(25.0) == 20.0
+    check_global(path, [*random_queries(path, rng, 100, 15.0), (50.0, 50.0), (-50.0, -50.0)])
+    assert path.closest(-9.0, 12.0, u_hint=0.0, window=0.0) == 20.0
+
+
+@pytest.mark.parametrize(
+    ("start", "end", "match"),
+    [
+        ((1.0, 2.0), (1.0, 2.0), r"`start != end` must hold, but got start=\(1\.0, 2\.0\)"),
+        ((math.nan, 2.0), (1.0, 2.0), r"`start` must be finite, but got start=\(nan, 2\.0\)\."),
+        ((0.0, 0.0), (1.0, -math.inf), r"`end` must be finite, but got end=\(1\.0, -inf\)\."),
+    ],
+)
+def test_line_validation(start: tuple, end: tuple, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        LinePath(start=start, end=end)
+
+
+# -- the paper's polynomial ----------------------------------------------------------------------
+def test_polynomial_closest_matches_brute_force(
+    paper_path: PolynomialPath, rng: random.Random
+) -> None:
+    check_global(paper_path, random_queries(paper_path, rng, 200, 40.0))
+
+
+def test_polynomial_warm_started_walk(paper_path: PolynomialPath, rng: random.Random) -> None:
+    answers = walk(paper_path, 3.0, rng, neighbourhood=20.0)
+    assert answers[-1] == paper_path.u_end
+
+
+def test_polynomial_arc_length_and_curvature(paper_path: PolynomialPath) -> None:
+    for u in np.linspace(paper_path.u_start, paper_path.u_end, 11):
+        assert paper_path.arc_length(float(u)) == pytest.approx(
+            quad_length(paper_path, paper_path.u_start, float(u)), abs=1e-6
+        )
+    check_differential(paper_path, [float(u) for u in np.linspace(-980.0, 290.0, 25)])
+
+
+# -- waypoint splines ---------------------------------------------------------------------
+def test_spline_interpolates_with_natural_ends() -> None:
+    pts = [(0.0, 0.0), (30.0, 10.0), (45.0, 40.0), (20.0, 60.0), (-10.0, 50.0)]
+    path = WaypointsPath(pts, name="w")
+    assert not path.closed
+    assert path.breakpoints() == pytest.approx(
+        list(np.cumsum([math.dist(p, q) for p, q in itertools.pairwise(pts)])[:-1])
+    )
+    for u, p in zip([path.u_start, *path.breakpoints(), path.u_end], pts, strict=True):
+        assert path.point(u) == pytest.approx(p, abs=1e-12)
+    for u in (path.u_start, path.u_end):
+        d = path.derivatives(u)
+        assert (d[4], d[5]) == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert all(type(v) is float for v in path.derivatives(12.3))
+
+
+def test_spline_arc_length_and_curvature() -> None:
+    path = WaypointsPath([(0.0, 0.0), (30.0, 10.0), (45.0, 40.0), (20.0, 60.0), (-10.0, 50.0)])
+    for u in np.linspace(path.u_start, path.u_end, 17):
+        assert path.arc_length(float(u)) == pytest.approx(
+            quad_length(path, path.u_start, float(u)), abs=1e-6
+        )
+    assert path.length == pytest.approx(quad_length(path, path.u_start, path.u_end), abs=1e-6)
+    # The curvature rate jumps at the knots (the third derivative does): keep clear of them.
+    check_differential(path, away_from_knots(path, 40, 0.01))
+
+
+def test_periodic_spline_is_closed_and_c2_at_the_seam() -> None:
+    path = figure_eight(0.4)
+    assert path.closed
+    d0, d1 = path.derivatives(path.u_start), path.derivatives(path.u_end)
+    assert d0[:6] == pytest.approx(d1[:6], abs=1e-9)
+    assert path.at(path.u_start).curvature == pytest.approx(
+        path.at(path.u_end).curvature, abs=1e-12
+    )
+    for u, p in zip([path.u_start, *path.breakpoints()], path.points, strict=False):
+        assert path.point(u) == pytest.approx(p, abs=1e-12)
+    check_differential(path, away_from_knots(path, 40, 0.01))
+
+
+def test_two_waypoints_are_a_straight_segment() -> None:
+    path = WaypointsPath([(1.0, 1.0), (4.0, 5.0)])
+    assert path.length == pytest.approx(5.0, abs=1e-12)
+    e = path.at(2.5)
+    assert (e.x, e.y, e.tx, e.ty, e.curvature, e.curvature_rate) == pytest.approx(
+        (2.5, 3.0, 0.6, 0.8, 0.0, 0.0), abs=1e-14
+    )
+
+
+def test_hairpin_closest_matches_brute_force(rng: random.Random) -> None:
+    path = hairpin()
+    dense = Dense(path)
+    half = DENSE // 2
+    queries = random_queries(path, rng, 100, 3.0)
+    # Between the branches, nearly equidistant: the best table sample can be on the branch
+    # that is not the closest.
+    for _ in range(300):
+        i = rng.randrange(1000, half - 20000)
+        xa, ya = dense.xy[i]
+        other = np.hypot(dense.xy[half:, 0] - xa, dense.xy[half:, 1] - ya)
+        xb, yb = dense.xy[half + int(np.argmin(other))]
+        queries.append(
+            (0.5 * (xa + xb) + rng.uniform(-0.2, 0.2), 0.5 * (ya + yb) + rng.uniform(-0.01, 0.01))
+        )
+    check_global(path, queries)
+
+
+@pytest.mark.parametrize("start", [0.0, 0.4])
+def test_figure_eight_closest_matches_brute_force(rng: random.Random, start: float) -> None:
+    path = figure_eight(start)
+    check_global(path, [*random_queries(path, rng, 200, 8.0), (0.0, 0.0), (0.1, -0.05)])
+
+
+@pytest.mark.parametrize("window_scale", [1.0, 0.0])
+def test_hairpin_warm_started_walk_keeps_its_branch(
+    rng: random.Random, window_scale: float
+) -> None:
+    # window 0 makes every step leave the window, so the downhill walk does the work.
+    path = hairpin()
+    answers = walk(path, 0.8, rng, neighbourhood=3.0, window_scale=window_scale)
+    assert answers[-1] == path.u_end
+
+
+@pytest.mark.parametrize("start", [0.0, 0.4])
+def test_figure_eight_warm_started_walk_keeps_its_branch(rng: random.Random, start: float) -> None:
+    # From 0 the seam is at the crossing, where the other branch is as close as this one.
+    path = figure_eight(start)
+    answers = walk(path, 1.0, rng, neighbourhood=5.0)
+    assert path.closest(*path.start) == path.u_start
+    assert answers[0] == path.u_start
+    assert answers[-1] == path.u_end
+    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(answers))
+
+
+def test_warm_search_past_the_seam_stays_at_the_end() -> None:
+    path = figure_eight(0.4)
+    x, y = path.point(path.u_start + 3.0)
+    # C went round the seam, farther than the window: the path ends there, it does not
+    # start again.
+    assert path.closest(x, y, u_hint=path.u_end - 2.0, window=0.5) == path.u_end
+    assert path.closest(x, y, u_hint=path.u_start + 2.0, window=0.5) == pytest.approx(
+        path.u_start + 3.0, abs=1e-9
+    )
+
+
+def test_wide_window_is_searched_at_the_table_resolution(rng: random.Random) -> None:
+    # Waves 6 mm long under a window over twenty of them: a coarse grid over the window
+    # settles in the wrong trough. The offsets stay inside the crests' radius (0.46 mm).
+    waves = [(x, 2.0 * math.sin(math.pi * x / 3.0)) for x in np.arange(0.0, 201.0, 0.75)]
+    path = WaypointsPath(waves)
+    dense = Dense(path)
+    hint = 0.5 * (path.u_start + path.u_end)
+    for _ in range(200):
+        u = hint + rng.uniform(-30.0, 30.0)
+        x, y = normal_offset(path, u, rng.uniform(-0.3, 0.3))
+        found = path.closest(x, y, u_hint=hint, window=60.0)
+        assert distance(path, found, x, y) <= dense.nearest(x, y) + CLOSEST_TOL, (x, y)
+
+
+def test_closed_spline_seam_belongs_to_the_start() -> None:
+    path = figure_eight(0.4)
+    for back in (1e-12, 1e-9):
+        x, y = path.point(path.u_end - back)
+        assert path.closest(x, y) == path.u_start
+    x, y = path.point(path.u_end - 0.01)
+    assert path.closest(x, y) == pytest.approx(path.u_end - 0.01, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("points", "match"),
+    [
+        ([(0.0, 0.0)], r"`points` must hold at least two points, but got 1\."),
+        ([], r"`points` must hold at least two points, but got 0\."),
+        ([(0.0, 0.0), (1.0, math.nan)], r"`points` must be finite, but got points\[1\]="),
+        (
+            [(0.0, 0.0), (1.0, 1.0), (1.0, 1.0), (2.0, 0.0)],
+            r"`points\[1\] != points\[2\]` must hold, but both are \(1\.0, 1\.0\)\.",
+        ),
+        ([(0.0, 0.0), (1.0, 1.0), (0.0, 0.0)], r"`points` must hold at least three distinct"),
+        ([(0.0, 0.0), (5.0, 0.0), (1.0, 0.0)], r"`points` must not double back, but the spline"),
+    ],
+)
+def test_spline_validation(points: list, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        WaypointsPath(points=points)
+
+
+# -- waypoint files -----------------------------------------------------------------------
+def test_read_waypoints_csv(tmp_path: Path) -> None:
+    file = tmp_path / "w.csv"
+    file.write_text("label, y ,x\na,1.5,2\nb,-3e2,4.25\n\nc,0,0\n", encoding="utf-8")
+    assert read_waypoints_csv(file) == [(2.0, 1.5), (4.25, -300.0), (0.0, 0.0)]
+    assert read_waypoints_csv(str(file)) == read_waypoints_csv(file)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("x,z\n1,2\n3,4\n", r"w\.csv' has no column 'y' \(columns: \['x', 'z'\]\)\."),
+        ("x,y\n1,2\n3,abc\n", r"w\.csv', row 2: y must be a number, but got 'abc'\."),
+        ("x,y\n1,2\n3\n", r"w\.csv', row 2: y must be a number, but got ''\."),
+        ("x,y\n1,2\ninf,4\n", r"w\.csv', row 2: x must be finite, but got 'inf'\."),
+        ("x,y\n1,2\n", r"w\.csv' must hold at least two rows, but holds 1\."),
+        ("", r"w\.csv' is empty"),
+    ],
+)
+def test_read_waypoints_csv_errors(tmp_path: Path, text: str, match: str) -> None:
+    file = tmp_path / "w.csv"
+    file.write_text(text, encoding="utf-8")
+    with pytest.raises(ValueError, match=match) as info:
+        read_waypoints_csv(file)
+    assert "\n" not in str(info.value)
+
+
+def test_read_waypoints_csv_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match=r"nope\.csv' does not exist\."):
+        read_waypoints_csv(tmp_path / "nope.csv")

@@ -31,6 +31,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import enum
+import functools
 import importlib
 import math
 import re
@@ -717,11 +718,20 @@ def _keyed(section: str, exc: _KeyedError) -> ConfigError:
 
 
 def build_path(config: PathConfig) -> DesiredPath:
-    """A fresh path object for a path section; errors are keyed ``path.<key>``."""
+    """The path object of a path section; errors are keyed ``path.<key>``.
+
+    Equal sections share one object: a path is immutable but for its lazily built
+    arc-length table, and a study runs thousands of settings on the same few paths.
+    """
     try:
-        return config._build()
+        return _shared_path(config)
     except _KeyedError as exc:
         raise _keyed("path", exc) from None
+
+
+@functools.lru_cache(maxsize=64)
+def _shared_path(config: PathConfig) -> DesiredPath:
+    return config._build()
 
 
 def build_run(config: TrackConfig) -> RunSetup:

@@ -1,0 +1,291 @@
+"""Designs of a parameter study: which settings to run.
+
+A parameter is varied by its dotted config key and given as a list (categorical) or a
+range. A design turns the parameters into points, each a mapping from dotted key to value:
+
+* ``grid``: the Cartesian product; a range needs ``num`` (evenly or log-spaced) or ``step``;
+* ``random``, ``sobol``, ``lhs``: ``samples`` points from a seeded generator (scipy's
+  ``qmc`` for Sobol and Latin hypercube); ranges are continuous, lists are categorical;
+* ``list``: explicit runs.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "Categorical",
+    "Design",
+    "GridDesign",
+    "ListDesign",
+    "Parameter",
+    "QMCDesign",
+    "RandomDesign",
+    "Range",
+    "StudyError",
+]
+
+Value = float | int | str | bool
+
+
+class StudyError(ValueError):
+    """A study file is invalid; the message is one line naming the key and the value."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Categorical:
+    """A parameter taking one of listed values."""
+
+    name: str
+    values: tuple[Value, ...]
+
+    def __post_init__(self) -> None:
+        if not self.values:
+            raise StudyError(f"parameters.{self.name}: the list of values is empty")
+
+    def grid(self) -> list[Value]:
+        return list(self.values)
+
+    def from_unit(self, u: float) -> Value:
+        k = min(int(u * len(self.values)), len(self.values) - 1)
+        return self.values[k]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Range:
+    """A numeric parameter in ``[low, high]``, log-spaced if ``log``, quantised by ``step``."""
+
+    name: str
+    low: float
+    high: float
+    log: bool = False
+    num: int | None = None
+    step: float | None = None
+    integer: bool = False
+
+    def __post_init__(self) -> None:
+        where = f"parameters.{self.name}"
+        low, high = self.low, self.high
+        if not (math.isfinite(low) and math.isfinite(high)):
+            raise StudyError(f"{where}: `low` and `high` must be finite, but got ({low=}, {high=})")
+        if low > high:
+            raise StudyError(f"{where}: `low <= high` must hold, but got ({low=}, {high=})")
+        if self.log and low <= 0:
+            raise StudyError(f"{where}: a log range needs `low > 0`, but got ({low=}, {high=})")
+        if self.num is not None and self.num < 1:
+            raise StudyError(f"{where}: `num >= 1` must hold, but got num={self.num}")
+        if self.step is not None:
+            if not self.step > 0:
+                raise StudyError(f"{where}: `step > 0` must hold, but got step={self.step}")
+            if self.num is not None:
+                raise StudyError(f"{where}: give `num` or `step`, not both")
+            if self.log:
+                raise StudyError(f"{where}: `step` cannot be used with `log: true`")
+
+    def _cast(self, value: float) -> Value:
+        if self.integer:
+            return round(value)
+        # Round away float noise so that equal settings hash equally across designs.
+        return float(f"{value:.12g}")
+
+    def grid(self) -> list[Value]:
+        if self.step is not None:
+            count = math.floor((self.high - self.low) / self.step + 1e-9) + 1
+            values = [self.low + k * self.step for k in range(count)]
+        elif self.num is not None:
+            space = np.geomspace if self.log else np.linspace
+            values = [float(v) for v in space(self.low, self.high, self.num)]
+        else:
+            raise StudyError(
+                f"parameters.{self.name}: a grid needs `num` or `step` for a range, "
+                f"but got neither ({self.low=}, {self.high=})"
+            )
+        out: list[Value] = []
+        for v in values:
+            cast = self._cast(v)
+            if cast not in out:
+                out.append(cast)
+        return out
+
+    def from_unit(self, u: float) -> Value:
+        if self.log:
+            value = math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+        else:
+            value = self.low + u * (self.high - self.low)
+        if self.step is not None:
+            count = math.floor((self.high - self.low) / self.step + 1e-9)
+            value = self.low + min(round((value - self.low) / self.step), count) * self.step
+        return self._cast(value)
+
+
+Parameter = Categorical | Range
+
+
+def parse_parameter(name: str, spec: Any) -> Parameter:
+    """A parameter from its study-file form: a list, or a mapping with ``low`` and ``high``."""
+    where = f"parameters.{name}"
+    if isinstance(spec, list):
+        for v in spec:
+            if not isinstance(v, int | float | str | bool) or (
+                isinstance(v, float) and not math.isfinite(v)
+            ):
+                raise StudyError(
+                    f"{where}: values must be finite numbers or strings, but got {v!r}"
+                )
+        return Categorical(name=name, values=tuple(spec))
+    if isinstance(spec, Mapping):
+        allowed = {"low", "high", "log", "num", "step", "int"}
+        unknown = sorted(set(spec) - allowed)
+        if unknown:
+            raise StudyError(
+                f"{where}: unknown key {unknown[0]!r}; valid keys: {', '.join(sorted(allowed))}"
+            )
+        for key in ("low", "high"):
+            if key not in spec:
+                raise StudyError(f"{where}: a range needs `{key}`, but got {dict(spec)!r}")
+            v = spec[key]
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise StudyError(f"{where}.{key}: must be a number, but got {v!r}")
+        for key, kind in (("log", bool), ("int", bool), ("num", int), ("step", int | float)):
+            if key in spec and (
+                not isinstance(spec[key], kind)
+                or (kind is not bool and isinstance(spec[key], bool))
+            ):
+                raise StudyError(f"{where}.{key}: wrong type, got {spec[key]!r}")
+        return Range(
+            name=name,
+            low=float(spec["low"]),
+            high=float(spec["high"]),
+            log=bool(spec.get("log", False)),
+            num=spec.get("num"),
+            step=None if spec.get("step") is None else float(spec["step"]),
+            integer=bool(spec.get("int", False)),
+        )
+    raise StudyError(
+        f"{where}: must be a list of values or a range {{low, high, ...}}, but got {spec!r}"
+    )
+
+
+class Design(ABC):
+    """A strategy that turns parameters into the points of a study."""
+
+    @abstractmethod
+    def points(self, parameters: Sequence[Parameter]) -> list[dict[str, Value]]: ...
+
+    @property
+    def seed(self) -> int | None:
+        return None
+
+
+@dataclass(frozen=True, kw_only=True)
+class GridDesign(Design):
+    def points(self, parameters: Sequence[Parameter]) -> list[dict[str, Value]]:
+        names = [p.name for p in parameters]
+        axes = [p.grid() for p in parameters]
+        return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*axes)]
+
+
+@dataclass(frozen=True, kw_only=True)
+class _SampledDesign(Design):
+    samples: int
+    seed_value: int = 0
+
+    def __post_init__(self) -> None:
+        if self.samples < 1:
+            raise StudyError(f"design.samples: `samples >= 1` must hold, but got {self.samples}")
+
+    @property
+    def seed(self) -> int | None:
+        return self.seed_value
+
+    @abstractmethod
+    def _unit(self, dim: int) -> np.ndarray: ...
+
+    def points(self, parameters: Sequence[Parameter]) -> list[dict[str, Value]]:
+        if not parameters:
+            raise StudyError("parameters: a sampled design needs at least one parameter")
+        unit = self._unit(len(parameters))
+        return [
+            {p.name: p.from_unit(float(row[j])) for j, p in enumerate(parameters)} for row in unit
+        ]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RandomDesign(_SampledDesign):
+    def _unit(self, dim: int) -> np.ndarray:
+        return np.random.default_rng(self.seed_value).random((self.samples, dim))
+
+
+@dataclass(frozen=True, kw_only=True)
+class QMCDesign(_SampledDesign):
+    """Scrambled Sobol or Latin hypercube sampling."""
+
+    method: str = "sobol"
+
+    def _unit(self, dim: int) -> np.ndarray:
+        from scipy.stats import qmc
+
+        rng = np.random.default_rng(self.seed_value)
+        engine: qmc.QMCEngine
+        if self.method == "sobol":
+            engine = qmc.Sobol(dim, scramble=True, rng=rng)
+        else:
+            engine = qmc.LatinHypercube(dim, rng=rng)
+        return np.asarray(engine.random(self.samples))
+
+
+@dataclass(frozen=True, kw_only=True)
+class ListDesign(Design):
+    runs: tuple[Mapping[str, Value], ...]
+
+    def __post_init__(self) -> None:
+        if not self.runs:
+            raise StudyError("design.runs: a list design needs at least one run, but got []")
+
+    def points(self, parameters: Sequence[Parameter]) -> list[dict[str, Value]]:
+        return [dict(run) for run in self.runs]
+
+
+def parse_design(spec: Any) -> Design:
+    """A design from its study-file form, e.g. ``{type: sobol, samples: 256, seed: 1}``."""
+    if not isinstance(spec, Mapping) or "type" not in spec:
+        raise StudyError(f"design: must be a mapping with a `type`, but got {spec!r}")
+    kind = spec["type"]
+    keys = {
+        "grid": {"type"},
+        "random": {"type", "samples", "seed"},
+        "sobol": {"type", "samples", "seed"},
+        "lhs": {"type", "samples", "seed"},
+        "list": {"type", "runs"},
+    }
+    if kind not in keys:
+        raise StudyError(f"design.type: unknown design {kind!r}; valid types: {', '.join(keys)}")
+    unknown = sorted(set(spec) - keys[kind])
+    if unknown:
+        raise StudyError(
+            f"design: unknown key {unknown[0]!r} for type {kind}; "
+            f"valid keys: {', '.join(sorted(keys[kind]))}"
+        )
+    if kind == "grid":
+        return GridDesign()
+    if kind == "list":
+        runs = spec.get("runs")
+        if not isinstance(runs, list) or not all(isinstance(r, Mapping) for r in runs):
+            raise StudyError(f"design.runs: must be a list of mappings, but got {runs!r}")
+        return ListDesign(runs=tuple(runs))
+    samples, seed = spec.get("samples"), spec.get("seed", 0)
+    for key, value in (("samples", samples), ("seed", seed)):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise StudyError(f"design.{key}: must be an integer, but got {value!r}")
+    assert isinstance(samples, int)
+    assert isinstance(seed, int)
+    if kind == "random":
+        return RandomDesign(samples=samples, seed_value=seed)
+    return QMCDesign(samples=samples, seed_value=seed, method=kind)

@@ -1,0 +1,297 @@
+"""The sweep engine: run every setting of a study on every path, in parallel, resumably.
+
+Work goes to worker processes in batches sized so that one task takes a fraction of a
+second, not one run per task. Each finished batch is appended to the store at once, so an
+interruption loses only the batches in flight; running the same study again skips every
+run whose resolved config (its ``run_id``) is already stored.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from curvtrack import __version__
+from curvtrack.sweep.store import ResultsStore
+from curvtrack.sweep.study import METRICS, RunSpec, Study, load_study
+from curvtrack.sweep.worker import run_batch
+
+__all__ = ["SweepOutcome", "default_workers", "materialize", "run", "run_study"]
+
+_INT_METRICS = ("steps", "corrections", "corrections_lambda", "corrections_mu", "switches")
+
+
+def default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+@dataclass(frozen=True, kw_only=True)
+class SweepOutcome:
+    """What a sweep did: the table, and how many runs it computed this time."""
+
+    table: pd.DataFrame
+    out: Path
+    computed: int
+    skipped: int
+    interrupted: bool
+
+
+def _batches(items: Sequence[Any], size: int) -> Iterator[list[Any]]:
+    for k in range(0, len(items), size):
+        yield list(items[k : k + size])
+
+
+def _git_commit(folder: Path) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def materialize(study: Study, specs: Sequence[RunSpec], stored: pd.DataFrame) -> pd.DataFrame:
+    """The results table of the current design: one row per run, in design order."""
+    names = study.parameter_names
+    rows: list[dict[str, Any]] = []
+    by_id = {} if stored.empty else {r["run_id"]: r for r in stored.to_dict("records")}
+    for spec in specs:
+        row: dict[str, Any] = {"run_id": spec.run_id, "path": spec.path}
+        for name in names:
+            row[name] = spec.point.get(name)
+        found = by_id.get(spec.run_id)
+        if found is None:
+            row.update(status="pending", error=spec.error)
+        else:
+            row.update({str(k): v for k, v in found.items() if k != "run_id"})
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    for col in (*METRICS, "status", "error", "wall_time_s", "config"):
+        if col not in table:
+            table[col] = np.nan
+    for col in _INT_METRICS:
+        table[col] = table[col].astype("Int64")
+    for col in ("status", "error", "termination", "config"):
+        table[col] = table[col].fillna("").astype(str)
+    ordered = ["run_id", "path", *names, "status", "error", *METRICS, "wall_time_s", "config"]
+    rest = [c for c in table.columns if c not in ordered]
+    return table[ordered + rest]
+
+
+def run_study(
+    study: Study,
+    *,
+    workers: int | None = None,
+    out: Path | None = None,
+    fresh: bool = False,
+    progress: bool | None = None,
+    batch_seconds: float = 0.25,
+    runner: Callable[[Sequence[tuple[str, Any]]], list[dict[str, Any]]] = run_batch,
+) -> SweepOutcome:
+    """Run ``study``; see :func:`run` for the arguments."""
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise ValueError(f"`workers >= 1` must hold, but got {workers=}.")
+    out = Path("runs") / study.name if out is None else Path(out)
+    store = ResultsStore(out)
+    if fresh:
+        store.clear()
+    started = datetime.now(UTC)
+    specs = study.expand()
+    done = store.done_ids()
+    pending: list[RunSpec] = []
+    seen: set[str] = set()
+    for spec in specs:
+        if spec.run_id in done or spec.run_id in seen:
+            continue
+        seen.add(spec.run_id)
+        pending.append(spec)
+    invalid = [s for s in pending if s.config is None]
+    if invalid:
+        store.append(
+            [
+                {"run_id": s.run_id, "status": "failed", "error": s.error, "wall_time_s": 0.0}
+                for s in invalid
+            ]
+        )
+    work = [(s.run_id, s.config) for s in pending if s.config is not None]
+
+    show = sys.stderr.isatty() if progress is None else progress
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(work), disable=not show, unit="run", desc=study.name, smoothing=0.1)
+    computed = 0
+    interrupted = False
+    batch_size = 1
+    try:
+        if work:
+            # Calibrate the batch size on the first run, whose result is kept.
+            t0 = time.perf_counter()
+            first = runner(work[:1])
+            elapsed = max(time.perf_counter() - t0, 1e-6)
+            store.append(first)
+            computed += 1
+            bar.update(1)
+            rest = work[1:]
+            batch_size = max(1, min(5000, int(batch_seconds / elapsed)))
+            batch_size = min(batch_size, max(1, math.ceil(len(rest) / (4 * workers))))
+            if workers == 1:
+                for batch in _batches(rest, batch_size):
+                    rows = runner(batch)
+                    store.append(rows)
+                    computed += len(rows)
+                    bar.update(len(rows))
+            else:
+                computed += _run_parallel(rest, batch_size, workers, runner, store, bar)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+        table = materialize(study, specs, store.load())
+        store.write_table(table)
+        store.write_manifest(
+            _manifest(
+                study, started, table, computed, len(specs) - len(pending), workers, batch_size
+            )
+        )
+    if interrupted:
+        raise KeyboardInterrupt
+    return SweepOutcome(
+        table=table,
+        out=out,
+        computed=computed,
+        skipped=len(specs) - len(pending),
+        interrupted=interrupted,
+    )
+
+
+def _run_parallel(
+    work: list[tuple[str, Any]],
+    batch_size: int,
+    workers: int,
+    runner: Callable[[Sequence[tuple[str, Any]]], list[dict[str, Any]]],
+    store: ResultsStore,
+    bar: Any,
+) -> int:
+    computed = 0
+    # spawn, not fork: the parent may hold threads (tqdm's monitor, BLAS), which fork copies
+    # in an undefined state.
+    executor = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    batches = _batches(work, batch_size)
+    running: set[Future[list[dict[str, Any]]]] = set()
+    try:
+        # Keep a bounded number of batches in flight, so an interrupt loses little.
+        for batch in batches:
+            running.add(executor.submit(runner, batch))
+            if len(running) >= 2 * workers:
+                finished, running = _drain(running, FIRST_COMPLETED)
+                computed += _store(finished, store, bar)
+        finished, running = _drain(running, None)
+        computed += _store(finished, store, bar)
+    finally:
+        executor.shutdown(wait=False, cancel_futures=True)
+    return computed
+
+
+def _drain(
+    running: set[Future[list[dict[str, Any]]]], when: str | None
+) -> tuple[set[Future[list[dict[str, Any]]]], set[Future[list[dict[str, Any]]]]]:
+    if when is None:
+        done, not_done = wait(running)
+    else:
+        done, not_done = wait(running, return_when=when)
+    return set(done), set(not_done)
+
+
+def _store(finished: set[Future[list[dict[str, Any]]]], store: ResultsStore, bar: Any) -> int:
+    count = 0
+    for future in finished:
+        rows = future.result()
+        store.append(rows)
+        count += len(rows)
+        bar.update(len(rows))
+    return count
+
+
+def _manifest(
+    study: Study,
+    started: datetime,
+    table: pd.DataFrame,
+    computed: int,
+    skipped: int,
+    workers: int,
+    batch_size: int,
+) -> dict[str, Any]:
+    folder = study.source.parent if study.source is not None else Path.cwd()
+    status = table["status"].value_counts().to_dict()
+    return {
+        "study": study.name,
+        "study_file": None if study.source is None else str(study.source.resolve()),
+        "study_sha256": study.text_hash,
+        "curvtrack_version": __version__,
+        "git_commit": _git_commit(folder),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "pandas": pd.__version__,
+        "seed": study.design.seed,
+        "design": type(study.design).__name__,
+        "parameters": study.parameter_names,
+        "paths": [name for name, _ in study.paths],
+        "runs": len(table),
+        "ok": int(status.get("ok", 0)),
+        "failed": int(status.get("failed", 0)),
+        "pending": int(status.get("pending", 0)),
+        "computed_this_call": computed,
+        "skipped_as_done": skipped,
+        "workers": workers,
+        "batch_size": batch_size,
+        "started": started.isoformat(),
+        "finished": datetime.now(UTC).isoformat(),
+    }
+
+
+def run(
+    study: Study | str | Path,
+    *,
+    workers: int | None = None,
+    out: str | Path | None = None,
+    fresh: bool = False,
+    progress: bool | None = None,
+) -> pd.DataFrame:
+    """Run a study and return its results table (one row per setting and path).
+
+    ``study`` is a :class:`Study` or a study file. ``workers`` defaults to all cores;
+    ``out`` to ``runs/<name>``. Runs already stored there are skipped unless ``fresh``.
+    """
+    if not isinstance(study, Study):
+        study = load_study(study)
+    return run_study(
+        study,
+        workers=workers,
+        out=None if out is None else Path(out),
+        fresh=fresh,
+        progress=progress,
+    ).table

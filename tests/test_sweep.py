@@ -1,0 +1,202 @@
+"""The sweep engine: expansion, equality with single runs, parallelism, failures, resume."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from curvtrack.config import config_from_dict, run_track
+from curvtrack.sweep import StudyError, load_study, run, run_study
+from curvtrack.sweep import worker as worker_module
+from curvtrack.sweep.study import METRICS
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = REPO / "configs"
+TIMING = ["wall_time_s"]
+
+
+def write_study(folder: Path, body: str, name: str = "study.yaml") -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(body).format(configs=CONFIGS))
+    return path
+
+
+@pytest.fixture
+def grid_study(tmp_path: Path) -> Path:
+    """3 x 4 x 5 settings on 2 paths."""
+    return write_study(
+        tmp_path,
+        """
+        name: grid
+        base: {configs}/paper_table1.yaml
+        design: {{type: grid}}
+        parameters:
+          tracker.position_error_limit: [3, 5, 10]
+          tracker.curvature_limit: {{low: 0.0005, high: 0.003, log: true, num: 4}}
+          tracker.theta_gain: {{low: 0.3, high: 0.7, step: 0.1}}
+        paths: [{configs}/paths/paper.yaml, {configs}/paths/sine.yaml]
+        """,
+    )
+
+
+def test_grid_gives_one_row_per_setting_and_path(grid_study: Path, tmp_path: Path) -> None:
+    table = run(grid_study, workers=1, out=tmp_path / "out", progress=False)
+    assert len(table) == 120
+    assert table["run_id"].is_unique
+    assert set(table["path"]) == {"paper", "sine"}
+    assert (table["status"] == "ok").all()
+    for col in ("tracker.position_error_limit", "tracker.curvature_limit", "tracker.theta_gain"):
+        assert col in table
+    assert table.groupby("path").size().tolist() == [60, 60]
+    # Each row's metrics are those of the run alone with the same settings.
+    for row in table.to_dict("records"):
+        config = json.loads(row["config"])
+        assert config["tracker"]["position_error_limit"] == row["tracker.position_error_limit"]
+        summary = run_track(config_from_dict(config)).summary.to_dict()
+        for metric in METRICS:
+            assert row[metric] == summary[metric], (row["run_id"], metric)
+    # The files a sweep leaves.
+    out = tmp_path / "out"
+    stored = pd.read_parquet(out / "results.parquet")
+    assert len(stored) == 120
+    assert len(pd.read_csv(out / "results.csv")) == 120
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["runs"] == 120
+    assert manifest["ok"] == 120
+    assert manifest["study_sha256"]
+    assert manifest["python"]
+    assert manifest["numpy"]
+
+
+def test_serial_and_parallel_tables_are_identical(grid_study: Path, tmp_path: Path) -> None:
+    serial = run(grid_study, workers=1, out=tmp_path / "serial", progress=False)
+    parallel = run(grid_study, workers=2, out=tmp_path / "parallel", progress=False)
+    pd.testing.assert_frame_equal(serial.drop(columns=TIMING), parallel.drop(columns=TIMING))
+
+
+def test_rerun_skips_finished_runs_and_an_edit_reruns_only_changed_ones(
+    grid_study: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    study = load_study(grid_study)
+    first = run_study(study, workers=1, out=out, progress=False)
+    assert first.computed == 120
+    again = run_study(load_study(grid_study), workers=1, out=out, progress=False)
+    assert again.computed == 0
+    assert again.skipped == 120
+    pd.testing.assert_frame_equal(first.table, again.table)
+    # Add a fourth position limit: only its 40 runs are new.
+    data = yaml.safe_load(grid_study.read_text())
+    data["parameters"]["tracker.position_error_limit"] = [3, 5, 10, 20]
+    grid_study.write_text(yaml.safe_dump(data))
+    edited = run_study(load_study(grid_study), workers=1, out=out, progress=False)
+    assert edited.computed == 40
+    assert len(edited.table) == 160
+    # --fresh recomputes everything.
+    fresh = run_study(load_study(grid_study), workers=1, out=out, fresh=True, progress=False)
+    assert fresh.computed == 160
+
+
+def test_failing_runs_are_recorded_and_the_sweep_goes_on(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    study = write_study(
+        tmp_path,
+        """
+        name: failing
+        base: {configs}/paper_table1.yaml
+        design: {{type: grid}}
+        parameters:
+          tracker.position_error_limit: [3, 5, 10, 20]
+          tracker.increment_small_deg: [0.5, 2.0]
+        """,
+    )
+    real = worker_module.run_track
+
+    def flaky(config):  # an injected failure at run time, for one position limit
+        if config.tracker.position_error_limit == 5:
+            raise ZeroDivisionError("injected")
+        return real(config)
+
+    monkeypatch.setattr(worker_module, "run_track", flaky)
+    table = run(study, workers=1, out=tmp_path / "out", progress=False)
+    assert len(table) == 8
+    invalid = table["tracker.increment_small_deg"] == 2.0
+    injected = (table["tracker.position_error_limit"] == 5) & ~invalid
+    assert (table.loc[invalid, "status"] == "failed").all()
+    assert table.loc[invalid, "error"].str.contains("increment_small_deg").all()
+    assert (table.loc[injected, "status"] == "failed").all()
+    assert (table.loc[injected, "error"] == "ZeroDivisionError: injected").all()
+    ok = ~invalid & ~injected
+    assert (table.loc[ok, "status"] == "ok").all()
+    assert table.loc[ok, "steps"].notna().all()
+    assert table.loc[~ok, "steps"].isna().all()
+
+
+def test_sampled_design_runs_and_is_reproducible(tmp_path: Path) -> None:
+    study = write_study(
+        tmp_path,
+        """
+        name: sobol
+        base: {configs}/paper_table1.yaml
+        design: {{type: sobol, samples: 8, seed: 2}}
+        parameters:
+          tracker.position_error_limit: {{low: 3, high: 12}}
+          tracker.approach_tangent: [current, desired]
+        """,
+    )
+    a = run(study, workers=1, out=tmp_path / "a", progress=False)
+    b = run(study, workers=1, out=tmp_path / "b", progress=False)
+    assert len(a) == 8
+    pd.testing.assert_frame_equal(a.drop(columns=TIMING), b.drop(columns=TIMING))
+    assert json.loads((tmp_path / "a" / "manifest.json").read_text())["seed"] == 2
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\nsweeep: 1\n",
+            r"unknown key 'sweeep'; valid keys: name, base",
+        ),
+        ("name: x\n", r"base: a study needs a base track config"),
+        ("name: x\nbase: nowhere.yaml\n", r"base: .*nowhere\.yaml"),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters:\n  tracker.postion_error_limit: [1, 2]\n",
+            r"parameters\.tracker\.postion_error_limit: .*unknown key 'postion_error_limit'; "
+            r"valid keys: .*position_error_limit",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters:\n  tracker.theta_gain: {{low: 2, high: 1, num: 2}}\n",
+            r"parameters\.tracker\.theta_gain: `low <= high` must hold",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\nmetric: speed\n",
+            r"metric: unknown metric 'speed'",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\npaths: []\n",
+            r"paths: must be a non-empty list",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\npaths: [nope.yaml]\n",
+            r"paths\[0\]: .*nope\.yaml",
+        ),
+        ("name: [x\n", r"malformed YAML at line"),
+        ("", r"the study file is empty"),
+        ("- 1\n- 2\n", r"the top level must be a mapping"),
+    ],
+)
+def test_bad_studies(tmp_path: Path, body: str, message: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(body.format(configs=CONFIGS))
+    with pytest.raises(StudyError, match=message) as info:
+        load_study(path)
+    assert "\n" not in str(info.value)

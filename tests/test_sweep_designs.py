@@ -1,0 +1,142 @@
+"""Designs of a study: grids, seeded samples, lists, and their validation."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+
+from curvtrack.sweep.designs import (
+    Categorical,
+    GridDesign,
+    ListDesign,
+    QMCDesign,
+    RandomDesign,
+    Range,
+    StudyError,
+    parse_design,
+    parse_parameter,
+)
+
+
+def test_grid_is_the_cartesian_product() -> None:
+    params = [
+        parse_parameter("a", [3, 5, 10]),
+        parse_parameter("b", {"low": 0.0005, "high": 0.003, "log": True, "num": 4}),
+        parse_parameter("c", {"low": 0.5, "high": 1.5, "step": 0.25}),
+    ]
+    points = GridDesign().points(params)
+    assert len(points) == 3 * 4 * 5
+    assert len({tuple(p.values()) for p in points}) == 60
+    b = sorted({p["b"] for p in points})
+    # log-spaced: constant ratio, ends included
+    assert b[0] == pytest.approx(0.0005)
+    assert b[-1] == pytest.approx(0.003)
+    ratios = [b[k + 1] / b[k] for k in range(3)]
+    assert ratios == pytest.approx([6 ** (1 / 3)] * 3, rel=1e-9)
+    assert sorted({p["c"] for p in points}) == [0.5, 0.75, 1.0, 1.25, 1.5]
+    assert [p["a"] for p in points[:20]] == [3] * 20  # the first parameter varies slowest
+
+
+def test_step_grid_includes_high_only_when_on_the_step() -> None:
+    assert Range(name="x", low=0.0, high=1.0, step=0.3).grid() == [0.0, 0.3, 0.6, 0.9]
+    assert Range(name="x", low=0.5, high=3.0, step=0.25).grid()[-1] == 3.0
+
+
+def test_integer_ranges_round() -> None:
+    values = Range(name="max_steps", low=10, high=20, num=4, integer=True).grid()
+    assert values == [10, 13, 17, 20]
+    assert all(isinstance(v, int) for v in values)
+
+
+@pytest.mark.parametrize("design", [RandomDesign, QMCDesign])
+def test_sampled_designs_are_reproducible_and_in_range(design: type) -> None:
+    params = [
+        Range(name="a", low=1.0, high=4.0),
+        Range(name="b", low=1e-4, high=1e-2, log=True),
+        Range(name="c", low=0.5, high=3.0, step=0.25),
+        Categorical(name="d", values=("current", "desired")),
+    ]
+    first = design(samples=64, seed_value=3).points(params)
+    again = design(samples=64, seed_value=3).points(params)
+    other = design(samples=64, seed_value=4).points(params)
+    assert first == again
+    assert first != other
+    assert all(1.0 <= p["a"] <= 4.0 for p in first)
+    assert all(1e-4 <= p["b"] <= 1e-2 for p in first)
+    assert all(math.isclose((p["c"] - 0.5) / 0.25, round((p["c"] - 0.5) / 0.25)) for p in first)
+    assert {p["d"] for p in first} == {"current", "desired"}
+    # log-uniform: about half of the samples below the geometric mean 1e-3
+    below = sum(p["b"] < 1e-3 for p in first)
+    assert 16 < below < 48
+
+
+def test_lhs_stratifies_each_dimension() -> None:
+    """Latin hypercube: exactly one sample in each of n equal strata per parameter."""
+    n = 20
+    params = [Range(name="a", low=0.0, high=1.0), Range(name="b", low=0.0, high=1.0)]
+    points = QMCDesign(samples=n, seed_value=1, method="lhs").points(params)
+    for key in ("a", "b"):
+        strata = sorted(math.floor(p[key] * n) for p in points)
+        assert strata == list(range(n))
+
+
+def test_sobol_fills_the_square_better_than_chance() -> None:
+    params = [Range(name="a", low=0.0, high=1.0), Range(name="b", low=0.0, high=1.0)]
+    points = QMCDesign(samples=64, seed_value=0, method="sobol").points(params)
+    # A scrambled Sobol net of 64 points puts exactly 4 in each cell of a 4 x 4 grid.
+    cells = [(math.floor(p["a"] * 4), math.floor(p["b"] * 4)) for p in points]
+    assert all(cells.count(c) == 4 for c in itertools.product(range(4), repeat=2))
+
+
+def test_list_design_takes_explicit_runs() -> None:
+    d = parse_design({"type": "list", "runs": [{"a": 1}, {"a": 2, "b": "x"}]})
+    assert isinstance(d, ListDesign)
+    assert d.points([]) == [{"a": 1}, {"a": 2, "b": "x"}]
+
+
+@pytest.mark.parametrize(
+    ("name", "spec", "message"),
+    [
+        ("p", {"low": 5, "high": 1, "num": 3}, r"parameters\.p: `low <= high` must hold"),
+        ("p", [], r"parameters\.p: the list of values is empty"),
+        (
+            "p",
+            {"low": 0.0, "high": 1.0, "log": True},
+            r"parameters\.p: a log range needs `low > 0`",
+        ),
+        ("p", {"low": 1, "high": 2, "num": 3, "step": 0.5}, r"give `num` or `step`, not both"),
+        ("p", {"low": 1, "high": 2, "stp": 0.5}, r"unknown key 'stp'; valid keys: high, int, log"),
+        ("p", {"high": 2}, r"a range needs `low`"),
+        ("p", {"low": "a", "high": 2}, r"parameters\.p\.low: must be a number"),
+        ("p", 3, r"parameters\.p: must be a list of values or a range"),
+        ("p", [1, [2]], r"values must be finite numbers or strings"),
+        ("p", {"low": 1, "high": 2, "step": -1}, r"`step > 0` must hold"),
+    ],
+)
+def test_bad_parameters(name: str, spec: object, message: str) -> None:
+    with pytest.raises(StudyError, match=message):
+        parse_parameter(name, spec)
+
+
+def test_grid_needs_num_or_step() -> None:
+    with pytest.raises(StudyError, match=r"a grid needs `num` or `step`"):
+        GridDesign().points([parse_parameter("p", {"low": 1, "high": 2})])
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ({"type": "factorial"}, r"design\.type: unknown design 'factorial'; valid types: grid"),
+        ({"type": "sobol", "samples": "many"}, r"design\.samples: must be an integer"),
+        ({"type": "sobol", "samples": 0}, r"`samples >= 1` must hold"),
+        ({"type": "grid", "samples": 4}, r"unknown key 'samples' for type grid"),
+        ({"type": "list", "runs": []}, r"a list design needs at least one run"),
+        ({"type": "list", "runs": [1]}, r"design\.runs: must be a list of mappings"),
+        ("grid", r"design: must be a mapping with a `type`"),
+    ],
+)
+def test_bad_designs(spec: object, message: str) -> None:
+    with pytest.raises(StudyError, match=message):
+        parse_design(spec)

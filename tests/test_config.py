@@ -700,7 +700,9 @@ def test_configs_symlink_to_the_package_data(name: str) -> None:
     assert link.is_symlink()
     assert os.readlink(link) == f"../src/curvtrack/data/{name}.yaml"
     assert link.resolve() == (DATA / f"{name}.yaml").resolve()
-    assert packaged_config(name).resolve() == (DATA / f"{name}.yaml").resolve()
+    # The installed package data (site-packages, or src/ when installed editable) is the
+    # same file as the one in the repository.
+    assert packaged_config(name).read_text() == (DATA / f"{name}.yaml").read_text()
     assert load_track_config(packaged_config(name)) == load_track_config(link)
 
 

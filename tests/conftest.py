@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+import textwrap
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
 
@@ -15,6 +17,9 @@ from curvtrack.paths import PolynomialPath
 PAPER_COEFFICIENTS = (946.4, -1.0e-3, 1.0e-5, -1.0e-6)
 PAPER_X_START = 500.0 * (math.cos(math.radians(-10.0)) + math.cos(math.radians(10.0)))
 PAPER_X_END = -300.0
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = REPO / "configs"
 
 
 @pytest.fixture
@@ -35,3 +40,15 @@ def _close_figures() -> Iterator[None]:
 
     if "matplotlib.pyplot" in sys.modules:
         sys.modules["matplotlib.pyplot"].close("all")
+
+
+@pytest.fixture
+def write_study(tmp_path: Path) -> Callable[..., Path]:
+    """Write a study file into ``tmp_path``; ``{configs}`` stands for the configs folder."""
+
+    def write(body: str, name: str = "study.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(textwrap.dedent(body).format(configs=CONFIGS))
+        return path
+
+    return write

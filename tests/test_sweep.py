@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import json
-import textwrap
+from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
 
-from curvtrack.config import config_from_dict, run_track
+from curvtrack.cli import main
 from curvtrack.sweep import StudyError, load_study, run, run_study
 from curvtrack.sweep import worker as worker_module
 from curvtrack.sweep.study import METRICS
@@ -20,17 +20,10 @@ CONFIGS = REPO / "configs"
 TIMING = ["wall_time_s"]
 
 
-def write_study(folder: Path, body: str, name: str = "study.yaml") -> Path:
-    path = folder / name
-    path.write_text(textwrap.dedent(body).format(configs=CONFIGS))
-    return path
-
-
 @pytest.fixture
-def grid_study(tmp_path: Path) -> Path:
+def grid_study(write_study: Callable[..., Path]) -> Path:
     """3 x 4 x 5 settings on 2 paths."""
     return write_study(
-        tmp_path,
         """
         name: grid
         base: {configs}/paper_table1.yaml
@@ -53,11 +46,15 @@ def test_grid_gives_one_row_per_setting_and_path(grid_study: Path, tmp_path: Pat
     for col in ("tracker.position_error_limit", "tracker.curvature_limit", "tracker.theta_gain"):
         assert col in table
     assert table.groupby("path").size().tolist() == [60, 60]
-    # Each row's metrics are those of the run alone with the same settings.
+    # Each row's metrics are those of `curvtrack track` run alone on the row's config.
     for row in table.to_dict("records"):
         config = json.loads(row["config"])
         assert config["tracker"]["position_error_limit"] == row["tracker.position_error_limit"]
-        summary = run_track(config_from_dict(config)).summary.to_dict()
+        assert config["tracker"]["theta_gain"] == row["tracker.theta_gain"]
+        config_file = tmp_path / "one.yaml"
+        config_file.write_text(yaml.safe_dump(config))
+        assert main(["track", str(config_file), "--no-plot", "--out", str(tmp_path / "one")]) == 0
+        summary = json.loads((tmp_path / "one" / "summary.json").read_text())
         for metric in METRICS:
             assert row[metric] == summary[metric], (row["run_id"], metric)
     # The files a sweep leaves.
@@ -103,10 +100,9 @@ def test_rerun_skips_finished_runs_and_an_edit_reruns_only_changed_ones(
 
 
 def test_failing_runs_are_recorded_and_the_sweep_goes_on(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, write_study: Callable[..., Path]
 ) -> None:
     study = write_study(
-        tmp_path,
         """
         name: failing
         base: {configs}/paper_table1.yaml
@@ -138,9 +134,10 @@ def test_failing_runs_are_recorded_and_the_sweep_goes_on(
     assert table.loc[~ok, "steps"].isna().all()
 
 
-def test_sampled_design_runs_and_is_reproducible(tmp_path: Path) -> None:
+def test_sampled_design_runs_and_is_reproducible(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
     study = write_study(
-        tmp_path,
         """
         name: sobol
         base: {configs}/paper_table1.yaml

@@ -1,4 +1,5 @@
-"""The ``curvtrack`` command: ``track`` one config, ``reproduce`` the paper's Section 4.
+"""The ``curvtrack`` command: ``track`` one config, ``reproduce`` the paper's Section 4,
+``sweep`` a parameter study, ``compare`` runs.
 
 Importing this module is cheap: pandas, matplotlib and the config layer are imported by
 the commands that use them, so ``curvtrack --help`` starts fast.
@@ -61,15 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a config value by its dotted key, e.g. "
         "tracker.position_error_limit=3 (repeatable)",
     )
-    track.add_argument(
-        "--out", metavar="DIR", type=Path, help="output folder (default: runs/<config name>)"
-    )
-    track.add_argument(
-        "--plot",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="write fig_path.png and fig_joints_error.png (default: yes)",
-    )
+    _add_out_and_plot(track, "runs/<config name>", "fig_path.png and fig_joints_error.png")
     track.set_defaults(handler=_cmd_track)
 
     reproduce = commands.add_parser(
@@ -87,7 +80,67 @@ def build_parser() -> argparse.ArgumentParser:
         help="output folder (default: results/paper)",
     )
     reproduce.set_defaults(handler=_cmd_reproduce)
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a parameter study: every setting of a study file on every path",
+        description="Run every setting of STUDY.yaml on every path, in parallel and "
+        "resumably; write results.parquet, results.csv, manifest.json and the comparison "
+        "figures in DIR, and print a summary.",
+    )
+    sweep.add_argument("study", metavar="STUDY.yaml", help="the study file")
+    sweep.add_argument(
+        "--workers",
+        metavar="N",
+        type=_positive_int,
+        default=None,
+        help="worker processes (default: all cores; 1 runs serially)",
+    )
+    sweep.add_argument(
+        "--fresh", action="store_true", help="discard stored results and run everything again"
+    )
+    _add_out_and_plot(sweep, "runs/<study name>", "the comparison figures")
+    sweep.set_defaults(handler=_cmd_sweep)
+
+    compare = commands.add_parser(
+        "compare",
+        help="overlay two or more runs in a Fig. 7-style figure",
+        description="Redo two or more runs and overlay their joint angles, position errors "
+        "and generated paths. A run is a track config, a `curvtrack track` output folder, "
+        "or STUDY_DIR@RUN_ID (a unique prefix of the id is enough).",
+    )
+    compare.add_argument("runs", metavar="CONFIG_OR_RUN", nargs="+", help="the runs to compare")
+    compare.add_argument(
+        "--out",
+        metavar="FILE",
+        type=Path,
+        default=Path("compare.png"),
+        help="the figure file (default: compare.png)",
+    )
+    compare.set_defaults(handler=_cmd_compare)
     return parser
+
+
+def _add_out_and_plot(parser: argparse.ArgumentParser, default_out: str, figures: str) -> None:
+    parser.add_argument(
+        "--out", metavar="DIR", type=Path, help=f"output folder (default: {default_out})"
+    )
+    parser.add_argument(
+        "--plot",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help=f"write {figures} (default: yes)",
+    )
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, but got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, but got {value}")
+    return value
 
 
 def _summary_lines(summary: TrackSummary) -> list[tuple[str, str]]:
@@ -143,6 +196,47 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from curvtrack.sweep.engine import run_study
+    from curvtrack.sweep.report import RunRef, best_rows, summary_text, write_overlay
+    from curvtrack.sweep.study import load_study
+
+    study = load_study(args.study)
+    outcome = run_study(study, workers=args.workers, out=args.out, fresh=args.fresh)
+    table = outcome.table
+    print(summary_text(table, study, computed=outcome.computed, skipped=outcome.skipped))
+    if args.plot:
+        from curvtrack.sweep.plots import write_sweep_figures
+
+        written = write_sweep_figures(table, study.parameter_names, outcome.out)
+        best = best_rows(table, study.metric, study.direction, count=1)
+        if not best.empty:
+            import json
+
+            row = best.iloc[0]
+            config = json.loads(row["config"])
+            base = study.config_for({}, dict(study.paths)[row["path"]])
+            refs = [
+                RunRef(label=f"best ({row['run_id'][:8]})", config=config),
+                RunRef(label="base settings", config=base),
+            ]
+            written.append(write_overlay(refs, outcome.out / "fig_overlay.png"))
+        print("figures: " + ", ".join(p.name for p in written))
+    print(f"results: {outcome.out / 'results.parquet'}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from curvtrack.sweep.report import resolve_ref, write_overlay
+
+    if len(args.runs) < 2:
+        return _fail(f"compare needs two or more runs, but got {len(args.runs)}")
+    refs = [resolve_ref(text) for text in args.runs]
+    out = write_overlay(refs, args.out)
+    print(f"compared {', '.join(r.label for r in refs)}: {out}")
+    return 0
+
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
     return text or type(exc).__name__
@@ -183,9 +277,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The input errors a command may raise, all reported in one line.
         from curvtrack.config import ConfigError
         from curvtrack.mechanisms.rr import UnreachableError
+        from curvtrack.sweep.designs import StudyError
         from curvtrack.tracker import InitialPoseError
 
-        input_errors = (ConfigError, InitialPoseError, UnreachableError)
+        input_errors = (ConfigError, InitialPoseError, UnreachableError, StudyError)
         try:
             status: int = args.handler(args)
         except input_errors as exc:

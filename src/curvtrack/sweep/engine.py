@@ -28,7 +28,7 @@ import pandas as pd
 from curvtrack import __version__
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import METRICS, RunSpec, Study, load_study
-from curvtrack.sweep.worker import run_batch
+from curvtrack.sweep.worker import run_batch, watch_parent
 
 __all__ = ["SweepOutcome", "default_workers", "materialize", "run", "run_study"]
 
@@ -148,15 +148,18 @@ def run_study(
     batch_size = 1
     try:
         if work:
-            # Calibrate the batch size on the first run, whose result is kept.
+            # Calibrate the batch size here on a few runs, whose results are kept: the
+            # first pays for building the path, so the rest are timed.
+            head = work[: min(len(work), 9)]
+            first = runner(head[:1])
             t0 = time.perf_counter()
-            first = runner(work[:1])
-            elapsed = max(time.perf_counter() - t0, 1e-6)
+            first += runner(head[1:])
+            per_run = max((time.perf_counter() - t0) / max(len(head) - 1, 1), 1e-7)
             store.append(first)
-            computed += 1
-            bar.update(1)
-            rest = work[1:]
-            batch_size = max(1, min(5000, int(batch_seconds / elapsed)))
+            computed += len(first)
+            bar.update(len(first))
+            rest = work[len(head) :]
+            batch_size = max(1, min(5000, int(batch_seconds / per_run)))
             batch_size = min(batch_size, max(1, math.ceil(len(rest) / (4 * workers))))
             if workers == 1:
                 for batch in _batches(rest, batch_size):
@@ -199,7 +202,12 @@ def _run_parallel(
     computed = 0
     # spawn, not fork: the parent may hold threads (tqdm's monitor, BLAS), which fork copies
     # in an undefined state.
-    executor = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    executor = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=get_context("spawn"),
+        initializer=watch_parent,
+        initargs=(os.getpid(),),
+    )
     batches = _batches(work, batch_size)
     running: set[Future[list[dict[str, Any]]]] = set()
     try:

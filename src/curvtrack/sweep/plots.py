@@ -591,6 +591,11 @@ def pareto_data(
     return ParetoData(x=x, y=y, points=points, front=on_front, labelled=labelled)
 
 
+def _wrap_label(label: str, per_line: int = 3) -> str:
+    parts = label.split(", ")
+    return ",\n".join(", ".join(parts[k : k + per_line]) for k in range(0, len(parts), per_line))
+
+
 def plot_pareto(data: ParetoData) -> Figure:
     """Draw every run, the front as a step line, and labels on (some of) the front points."""
     from matplotlib.figure import Figure
@@ -610,14 +615,17 @@ def plot_pareto(data: ParetoData) -> Figure:
     ax.step(fx, fy, where="post", color="tab:red", lw=1.2, label="non-dominated front")
     ax.plot(fx, fy, ls="none", marker="o", ms=6, color="tab:red")
     for k, point in enumerate(data.labelled):
-        ax.annotate(
-            point.label,
+        note = ax.annotate(
+            # Long labels (many varied parameters) wrap after every third setting.
+            _wrap_label(point.label),
             (point.x, point.y),
             xytext=(6, 6 if k % 2 == 0 else -12),
             textcoords="offset points",
             fontsize="x-small",
             bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.8", "alpha": 0.8},
         )
+        # Labels may run past the axes; they must not squeeze the axes to nothing.
+        note.set_in_layout(False)
     if not data.points:
         _note(ax, "no ok runs")
     ax.set_xlabel(metric_label(data.x))

@@ -1,0 +1,265 @@
+"""`curvtrack sweep` and `curvtrack compare`: in process, and a real interrupted process."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from curvtrack.cli import main
+from curvtrack.reproduce import reproduce
+from curvtrack.sweep.study import METRICS
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = REPO / "configs"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture
+def small_study(write_study: Callable[..., Path]) -> Path:
+    return write_study(
+        """
+        name: small
+        base: {configs}/paper_table1.yaml
+        design: {{type: grid}}
+        parameters:
+          tracker.position_error_limit: [3, 10]
+          tracker.increment_large_deg: [1.0, 1.5, 2.0]
+        """,
+    )
+
+
+def test_sweep_writes_the_table_figures_and_summary(
+    small_study: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    assert main(["sweep", str(small_study), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "study small: 6 runs (6 settings x 1 paths), 6 ok, 0 failed" in printed
+    assert "best settings by steps (minimize):" in printed
+    assert "spread over ok runs:" in printed
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 6
+    # The best row printed first is the one with the fewest steps.
+    best = table.sort_values(["steps", "max_position_error"]).iloc[0]
+    assert best["run_id"] in printed.split("best settings")[1].splitlines()[2]
+    for name in ("fig_main_effects.png", "fig_heatmap.png", "fig_pareto.png", "fig_overlay.png"):
+        assert (out / name).read_bytes().startswith(PNG), name
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["study_file"] == str(small_study.resolve())
+
+
+def test_each_row_equals_curvtrack_track_alone(small_study: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot", "--workers", "2"]) == 0
+    table = pd.read_parquet(out / "results.parquet")
+    for row in table.to_dict("records"):
+        track_out = tmp_path / row["run_id"]
+        overrides = [
+            f"tracker.position_error_limit={row['tracker.position_error_limit']}",
+            f"tracker.increment_large_deg={row['tracker.increment_large_deg']}",
+        ]
+        args = ["track", str(CONFIGS / "paper_table1.yaml"), "--no-plot", "--out", str(track_out)]
+        for o in overrides:
+            args += ["--set", o]
+        assert main(args) == 0
+        summary = json.loads((track_out / "summary.json").read_text())
+        for metric in METRICS:
+            assert row[metric] == summary[metric], metric
+
+
+def test_paper_variations_study_reproduces_the_readme_table(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    study = REPO / "studies" / "paper_variations.yaml"
+    assert main(["sweep", str(study), "--out", str(out), "--no-plot", "--workers", "1"]) == 0
+    table = pd.read_parquet(out / "results.parquet")
+    ours = reproduce(plot=False)
+    ours = ours[ours["source"] == "curvtrack"].reset_index(drop=True)
+    assert table["steps"].tolist() == ours["steps"].tolist()
+    assert table["corrections"].tolist() == ours["calculations"].tolist()
+    assert table["max_position_error"].tolist() == pytest.approx(
+        ours["max_position_error"].tolist()
+    )
+
+
+def test_compare_draws_an_overlay(small_study: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot", "--workers", "1"]) == 0
+    run_id = pd.read_parquet(out / "results.parquet")["run_id"].iloc[0]
+    assert (
+        main(["track", str(CONFIGS / "paper_position_3mm.yaml"), "--out", str(tmp_path / "t")]) == 0
+    )
+    figure = tmp_path / "cmp.png"
+    refs = [str(CONFIGS / "paper_table1.yaml"), f"{out}@{run_id[:6]}", str(tmp_path / "t")]
+    assert main(["compare", *refs, "--out", str(figure)]) == 0
+    assert figure.read_bytes().startswith(PNG)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["compare", "CONFIG"], r"compare needs two or more runs"),
+        (["compare", "{out}@zzzz", "{table1}"], r"no run with an id starting 'zzzz'"),
+        (["compare", "{tmp}@abc", "{table1}"], r"no study results at"),
+        (["sweep", "{tmp}/missing.yaml"], r"missing\.yaml: no such study file"),
+        (["sweep", "{study}", "--workers", "0"], r"--workers: must be at least 1"),
+    ],
+)
+def test_bad_sweep_and_compare_arguments(
+    args: list[str],
+    message: str,
+    small_study: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    out = tmp_path / "out"
+    if any("{out}" in a for a in args):
+        assert (
+            main(["sweep", str(small_study), "--out", str(out), "--no-plot", "--workers", "1"]) == 0
+        )
+        capsys.readouterr()
+    values = {
+        "out": str(out),
+        "tmp": str(tmp_path),
+        "study": str(small_study),
+        "table1": str(CONFIGS / "paper_table1.yaml"),
+    }
+    argv = [a.format(**values) for a in args]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("curvtrack: error:")
+    assert pytest.importorskip("re").search(message, err[-1]), err
+    assert "Traceback" not in "\n".join(err)
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: factorial}}\n",
+            "unknown design 'factorial'",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\nparameters:\n  tracker.nope: [1]\n",
+            "unknown key 'nope'; valid keys:",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\nparameters:\n  tracker.theta_gain: []\n",
+            "list of values is empty",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters:\n  tracker.theta_gain: {{low: -1, high: 1, log: true}}\n",
+            "a log range needs `low > 0`",
+        ),
+        ("name: [\n", "malformed YAML"),
+    ],
+)
+def test_bad_studies_exit_2_with_one_line(
+    tmp_path: Path, body: str, message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    study = tmp_path / "bad.yaml"
+    study.write_text(body.format(configs=CONFIGS))
+    assert main(["sweep", str(study), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert message in err
+    assert err.startswith("curvtrack: error:")
+
+
+# -- resume in a real process ----------------------------------------------------------------
+
+
+def _parts(out: Path) -> list[Path]:
+    return sorted((out / "parts").glob("part-*.parquet")) if (out / "parts").exists() else []
+
+
+def _ids(files: list[Path]) -> list[str]:
+    return [i for f in files for i in pd.read_parquet(f, columns=["run_id"])["run_id"]]
+
+
+def _start(study: Path, out: Path) -> subprocess.Popen[bytes]:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "curvtrack", "sweep", str(study), "--out", str(out), "--no-plot"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=env,
+        # A shell running this suite in the background ignores SIGINT, and children inherit
+        # that; a user's terminal does not. Restore the default so Ctrl-C is what we test.
+        preexec_fn=_default_sigint,
+    )
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _wait_for_parts(proc: subprocess.Popen[bytes], out: Path, more_than: int) -> None:
+    deadline = time.monotonic() + 120
+    while len(_parts(out)) <= more_than:
+        assert proc.poll() is None, "the sweep finished before it could be interrupted"
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+
+
+def test_resume_after_sigint_and_sigkill(tmp_path: Path, write_study: Callable[..., Path]) -> None:
+    """A few thousand short runs, interrupted twice: nothing lost, nothing computed twice."""
+    study = write_study(
+        """
+        name: resume
+        base: {configs}/paper_table1.yaml
+        design: {{type: random, samples: 3000, seed: 5}}
+        parameters:
+          tracker.position_error_limit: {{low: 3.0, high: 12.0}}
+          tracker.theta_gain: {{low: 0.2, high: 0.9}}
+          tracker.max_steps: [40]
+        """,
+    )
+    out = tmp_path / "out"
+
+    proc = _start(study, out)
+    _wait_for_parts(proc, out, more_than=3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert b"Traceback" not in err
+    after_int = _parts(out)
+    done_int = _ids(after_int)
+    assert 0 < len(done_int) < 3000
+    # Ctrl-C still leaves the consolidated table of what was done.
+    table = pd.read_parquet(out / "results.parquet")
+    assert int((table["status"] == "ok").sum()) == len(set(done_int))
+
+    proc = _start(study, out)
+    _wait_for_parts(proc, out, more_than=len(after_int) + 2)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)  # the workers notice and exit, closing the pipe
+    after_kill = _parts(out)
+    assert set(after_int) <= set(after_kill)
+
+    proc = _start(study, out)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    final = _parts(out)
+    ids = _ids(final)
+    assert len(ids) == 3000
+    assert len(set(ids)) == 3000  # no run computed twice
+    # The parts written before each interruption are untouched.
+    assert set(after_kill) <= set(final)
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 3000
+    assert table["run_id"].is_unique
+    assert (table["status"] == "ok").all()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["skipped_as_done"] == len(_ids(after_kill))
+    assert yaml.safe_load(study.read_text())["name"] == manifest["study"]

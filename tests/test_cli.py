@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -361,3 +362,79 @@ def test_reproduce_from_python_without_writing(
     assert pd.isna(paper.loc["paper_curvature_0009", "calculations"])
     assert pd.isna(paper.loc["paper_position_3mm", "calculations_mu"])
     assert paper.loc["paper_position_3mm", "calculations"] == 12
+
+
+# -- every bad-input case of a track config, through the command ------------------------------
+
+_LINE = {"type": "line", "start": [600.0, 0.0], "end": [0.0, 600.0]}
+_ELBOW = {"type": "rr", "l1": 500.0, "l2": 500.0, "elbow": "positive"}
+
+
+def _case(path: dict[str, object] | None = None, **sections: object) -> dict[str, object]:
+    data: dict[str, object] = {"mechanism": dict(_ELBOW), "path": path or dict(_LINE)}
+    data.update(sections)
+    return data
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("", r"empty"),
+        ("mechanism: {type: rr, l1: [\n", r"malformed YAML"),
+        ({**_case(), "trackr": {}}, r"unknown key 'trackr'; valid keys: .*tracker"),
+        (_case(tracker={"theta_gian": 0.5}), r"unknown key 'theta_gian'; valid keys: .*theta_gain"),
+        (_case(tracker={"position_error_limit": "ten"}), r"tracker\.position_error_limit"),
+        (_case(tracker={"max_steps": 2.5}), r"tracker\.max_steps"),
+        (_case(tracker={"position_error_limit": 0}), r"tracker\.position_error_limit.*> 0"),
+        (_case(tracker={"curvature_limit": -1.0}), r"tracker\.curvature_limit.*> 0"),
+        (_case(tracker={"theta_gain": float("nan")}), r"tracker\.theta_gain"),
+        (_case(path={"type": "spiral"}), r"path\.type.*'spiral'.*valid.*circle"),
+        (_case(path={"type": "waypoints", "points": [[600.0, 0.0]]}), r"path\.points.*two"),
+        (_case(path={"type": "waypoints", "file": "missing.csv"}), r"path\.file.*missing\.csv"),
+        (
+            _case(
+                path={
+                    "type": "circle",
+                    "center": [500.0, 0.0],
+                    "radius": 0.0,
+                    "start_deg": 0,
+                    "sweep_deg": 90,
+                }
+            ),
+            r"path\.radius",
+        ),
+        (
+            _case(path={"type": "line", "start": [3000.0, 0.0], "end": [3000.0, 500.0]}),
+            r"outside the arm's reach",
+        ),
+        (
+            _case(
+                mechanism={
+                    "type": "rr",
+                    "l1": 500.0,
+                    "l2": 500.0,
+                    "lambda0_deg": 30.0,
+                    "mu0_deg": 90.0,
+                }
+            ),
+            r"from the path, more than tracker\.position_error_limit",
+        ),
+    ],
+)
+def test_every_bad_input_exits_2_with_one_line(
+    content: str | dict[str, object],
+    message: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    config = tmp_path / "bad.yaml"
+    if isinstance(content, str):
+        config.write_text(content, encoding="utf-8")
+    else:
+        # NaN cannot be written by safe_dump as a YAML float literal of its own; .nan is.
+        config.write_text(yaml.safe_dump(content).replace("nan", ".nan"), encoding="utf-8")
+    assert main(["track", str(config), "--no-plot", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    assert re.search(message, err), err
+    assert not (tmp_path / "o").exists()

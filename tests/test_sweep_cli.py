@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -137,7 +138,7 @@ def test_bad_sweep_and_compare_arguments(
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("curvtrack: error:")
-    assert pytest.importorskip("re").search(message, err[-1]), err
+    assert re.search(message, err[-1]), err
     assert "Traceback" not in "\n".join(err)
 
 

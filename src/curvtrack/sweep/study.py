@@ -37,7 +37,9 @@ from curvtrack.config import (
     load_track_config,
 )
 from curvtrack.sweep.designs import (
+    Categorical,
     Design,
+    ListDesign,
     Parameter,
     StudyError,
     Value,
@@ -100,9 +102,11 @@ class Study:
 
     @property
     def parameter_names(self) -> list[str]:
+        """The varied keys: the parameters, and those a list design's runs set."""
         names = [p.name for p in self.parameters]
-        for point in self.points():
-            names.extend(k for k in point if k not in names)
+        if isinstance(self.design, ListDesign):
+            for point in self.points():
+                names.extend(k for k in point if k not in names)
         return names
 
     def points(self) -> list[dict[str, Value]]:
@@ -256,11 +260,18 @@ def study_from_dict(
     return study
 
 
+def _probe(study: Study, name: str) -> Value:
+    """A value of parameter ``name`` that the study would use, to check the key with."""
+    for p in study.parameters:
+        if p.name == name:
+            return p.values[0] if isinstance(p, Categorical) else p.from_unit(0.0)
+    return next(p for p in study.points() if name in p)[name]
+
+
 def _check_keys(study: Study) -> None:
     """Every varied key must exist in a track config: probe it on the base config."""
     for name in study.parameter_names:
-        point = next(p for p in study.points() if name in p)
-        raw = study.config_for({name: point[name]}, study.paths[0][1])
+        raw = study.config_for({name: _probe(study, name)}, study.paths[0][1])
         try:
             config_from_dict(raw, origin=study.name)
         except ConfigError as exc:

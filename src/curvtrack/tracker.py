@@ -42,7 +42,17 @@ class InitialPoseError(ValueError):
 
 
 def reachable_length(path: DesiredPath, mechanism: Mechanism) -> float:
-    """Arc length (mm) from the path's start to where it first leaves the workspace."""
+    """Arc length (mm) from the path's start to where it first leaves the workspace.
+
+    It depends on the path and the mechanism only, so it is kept in the path's memo.
+    """
+    key = ("reachable_length", mechanism)
+    if key not in path.memo:
+        path.memo[key] = _reachable_length(path, mechanism)
+    return path.memo[key]
+
+
+def _reachable_length(path: DesiredPath, mechanism: Mechanism) -> float:
     knots = path._table()[0]
     prev = knots[0]
     if mechanism.reach_margin(*path.point(prev)) < 0.0:
@@ -195,10 +205,15 @@ def track(
         prev_x, prev_y = cx, cy
         cx, cy = mechanism.position(lam, mu)
 
-        # Section 3.2: sense the errors. E is searched near the last E, within the distance
-        # C moved plus the last error, so that a step costs O(1).
-        moved = math.hypot(cx - prev_x, cy - prev_y)
-        u = path.closest(cx, cy, u_hint=u, window=2.0 * (moved + err) + 1.0)
+        # Section 3.2: sense the errors. E is searched near where the last E moves when C's
+        # displacement is projected on the path's tangent there, within a quarter of the
+        # distance C moved plus the last error, so that a step costs O(1); the search
+        # follows the distance downhill if E lies beyond.
+        mx, my = cx - prev_x, cy - prev_y
+        moved = math.hypot(mx, my)
+        ahead_u = u + (mx * e.tx + my * e.ty) / path._speed(u)
+        hint = min(max(ahead_u, path.u_start), u_end)
+        u = path.closest(cx, cy, u_hint=hint, window=0.25 * (moved + err) + 1.0)
         e = path.at(u)
         err = math.hypot(cx - e.x, cy - e.y)
         if chord:

@@ -13,6 +13,7 @@ import bisect
 import itertools
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Hashable
 from typing import NamedTuple
 
 __all__ = ["DesiredPath", "PathPoint"]
@@ -68,6 +69,9 @@ class DesiredPath(ABC):
         self.closed = closed
         self._knots: list[float] | None = None
         self._cumulative: list[float] | None = None
+        self._knot_points: list[tuple[float, float]] | None = None
+        #: Memo of what depends on the path and a mechanism only (the reachable length).
+        self.memo: dict[Hashable, float] = {}
 
     # -- what a subclass provides -------------------------------------------------------
     @abstractmethod
@@ -169,15 +173,13 @@ class DesiredPath(ABC):
         as close, the best sample can sit on the wrong one; and on a closed path the start
         sample wins the tie with the end sample even when C is just before the end.
         """
-        pts = [self.point(u) for u in grid]
+        pts = self._table_points() if grid is self._knots else [self.point(u) for u in grid]
         dist = [math.hypot(px - x, py - y) for px, py in pts]
         last = len(grid) - 1
-        best_k = min(range(last + 1), key=dist.__getitem__)
-        best_u, best_d = grid[best_k], dist[best_k]
-        for k in range(last + 1):
+        best_d = min(dist)
+        best_u = grid[dist.index(best_d)]
+        for k in _local_minima(dist):
             left, right = max(k - 1, 0), min(k + 1, last)
-            if dist[k] > dist[left] or dist[k] > dist[right]:
-                continue
             # The distance changes no faster than the arc length, and the arc between
             # samples is about the chord: a bracket farther than the best by more than its
             # spacing cannot hold a closer point.
@@ -190,6 +192,12 @@ class DesiredPath(ABC):
             if d < best_d:
                 best_u, best_d = u, d
         return best_u
+
+    def _table_points(self) -> list[tuple[float, float]]:
+        """The path's points at the table's knots, for the global search (computed once)."""
+        if self._knot_points is None:
+            self._knot_points = [self.point(u) for u in self._table()[0]]
+        return self._knot_points
 
     def _descend(self, x: float, y: float, inner: float, edge: float) -> float:
         """Follow the distance downhill from ``edge`` onwards, away from ``inner``.
@@ -264,3 +272,16 @@ class DesiredPath(ABC):
         us = [self.u_start + (self.u_end - self.u_start) * k / (num - 1) for k in range(num)]
         pts = [self.point(u) for u in us]
         return [p[0] for p in pts], [p[1] for p in pts]
+
+
+def _local_minima(dist: list[float]) -> list[int]:
+    """Indices of the samples not farther than a neighbour on either side (an end sample
+    has one neighbour; a NaN sample counts, as no comparison rules it out)."""
+    last = len(dist) - 1
+    if last == 0:
+        return [0]
+    found = [] if dist[0] > dist[1] else [0]
+    found.extend(k for k in range(1, last) if not (dist[k] > dist[k - 1] or dist[k] > dist[k + 1]))
+    if not dist[last] > dist[last - 1]:
+        found.append(last)
+    return found

@@ -60,6 +60,10 @@ class PolynomialPath(DesiredPath):
             s * _horner(h3, x),
         )
 
+    def point(self, u: float) -> tuple[float, float]:
+        x = self.sigma * u
+        return x, _horner(self._horner[0], x)
+
     @property
     def x_range(self) -> tuple[float, float]:
         return self.x_start, self.x_end

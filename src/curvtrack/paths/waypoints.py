@@ -77,6 +77,13 @@ class WaypointsPath(DesiredPath):
             6.0 * b3,
         )
 
+    def point(self, u: float) -> tuple[float, float]:
+        knots = self._spline_knots
+        k = min(max(bisect.bisect_right(knots, u) - 1, 0), len(knots) - 2)
+        s = u - knots[k]
+        a3, a2, a1, a0, b3, b2, b1, b0 = self._coefficients[k]
+        return ((a3 * s + a2) * s + a1) * s + a0, ((b3 * s + b2) * s + b1) * s + b0
+
 
 def _segment(xs: Sequence[float], ys: Sequence[float]) -> _Coefficients:
     a3, a2, a1, a0 = (float(v) for v in xs)

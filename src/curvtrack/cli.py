@@ -118,7 +118,71 @@ def build_parser() -> argparse.ArgumentParser:
         help="the figure file (default: compare.png)",
     )
     compare.set_defaults(handler=_cmd_compare)
+
+    tune = commands.add_parser(
+        "tune",
+        help="tune the settings of a study's `tune` section with Optuna",
+        description="Run or resume the Optuna study of STUDY.yaml's `tune` section; write "
+        "trials.parquet, trials.csv, best.yaml, pareto.csv and the figures in DIR, and print "
+        "the chosen setting against the base settings.",
+    )
+    tune.add_argument("study", metavar="STUDY.yaml", help="a study file with a `tune` section")
+    _add_tune_options(tune, "runs/<study name>")
+    tune.set_defaults(handler=_cmd_tune)
+
+    autotune = commands.add_parser(
+        "autotune",
+        help="auto-tune every Table 1 parameter for a new path",
+        description="Search every Table 1 parameter over the default ranges for the fewest "
+        "steps, subject to the max position error and full coverage. CONFIG is a track "
+        "config, or a path config for the paper's arm.",
+    )
+    autotune.add_argument("config", metavar="PATH_OR_TRACK_CONFIG", help="the path to tune for")
+    autotune.add_argument(
+        "--max-error",
+        metavar="MM",
+        type=_positive_float,
+        required=True,
+        help="the largest permissible max position error (mm)",
+    )
+    autotune.add_argument("--seed", type=int, default=0, help="the sampler's seed (default: 0)")
+    _add_tune_options(autotune, "runs/autotune_<config name>", default_trials=200)
+    autotune.set_defaults(handler=_cmd_autotune)
     return parser
+
+
+def _add_tune_options(
+    parser: argparse.ArgumentParser, default_out: str, default_trials: int | None = None
+) -> None:
+    parser.add_argument(
+        "--trials",
+        metavar="N",
+        type=_positive_int,
+        default=default_trials,
+        help="trials to add (default: "
+        + (str(default_trials) if default_trials else "the study's tune.trials")
+        + ")",
+    )
+    parser.add_argument(
+        "--workers", metavar="N", type=_positive_int, default=1, help="processes (default: 1)"
+    )
+    parser.add_argument(
+        "--storage",
+        metavar="URL",
+        help="Optuna storage: a journal file (default: DIR/optuna.journal) or an RDB URL such "
+        "as postgresql://user@host/db, shared by workers on several machines",
+    )
+    _add_out_and_plot(parser, default_out, "the tuning figures")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, but got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, but got {text}")
+    return value
 
 
 def _add_out_and_plot(parser: argparse.ArgumentParser, default_out: str, figures: str) -> None:
@@ -235,6 +299,43 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     out = write_overlay(refs, args.out)
     print(f"compared {', '.join(r.label for r in refs)}: {out}")
     return 0
+
+
+def _run_tune(study: object, args: argparse.Namespace) -> int:
+    from curvtrack.sweep.study import Study
+    from curvtrack.tune import tune
+    from curvtrack.tune.engine import Tuner
+    from curvtrack.tune.report import summary_text
+
+    assert isinstance(study, Study)
+    out = args.out if args.out is not None else Path("runs", study.name)
+    outcome = tune(
+        study,
+        trials=args.trials,
+        workers=args.workers,
+        storage=args.storage,
+        out=out,
+        plot=args.plot,
+        progress=sys.stderr.isatty(),
+    )
+    print(summary_text(outcome, Tuner(study, out=out, storage=args.storage)))
+    print(f"outputs: {out}")
+    return 0
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from curvtrack.sweep.study import load_study
+
+    return _run_tune(load_study(args.study), args)
+
+
+def _cmd_autotune(args: argparse.Namespace) -> int:
+    from curvtrack.tune.autotune import autotune_study
+
+    study = autotune_study(
+        args.config, max_error=args.max_error, trials=args.trials, seed=args.seed
+    )
+    return _run_tune(study, args)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,50 @@
+"""Tuning with Optuna: find tracker settings for a path, under hard accuracy limits.
+
+:func:`tune` runs the ``tune`` section of a study file and returns a
+:class:`~curvtrack.tune.engine.TuneOutcome`; the pieces: :mod:`~.spec` (the section),
+:mod:`~.samplers`, :mod:`~.engine` (trials, storage, workers), :mod:`~.report` (outputs),
+:mod:`~.plots` and :mod:`~.autotune` (the one-command form for a new path).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from curvtrack.sweep.study import Study
+    from curvtrack.tune.engine import TuneOutcome
+
+__all__ = ["tune"]
+
+
+def tune(
+    study: Study | str | Path,
+    *,
+    trials: int | None = None,
+    workers: int = 1,
+    storage: str | None = None,
+    out: str | Path | None = None,
+    plot: bool = True,
+    progress: bool = False,
+) -> TuneOutcome:
+    """Run (or resume) the tuning of ``study``; write its outputs into ``out``."""
+    from curvtrack.sweep.study import Study, load_study
+    from curvtrack.tune.engine import Tuner, run_workers
+    from curvtrack.tune.report import collect, write_outputs
+
+    if not isinstance(study, Study):
+        study = load_study(study)
+    folder = Path("runs") / study.name if out is None else Path(out)
+    tuner = Tuner(study, out=folder, storage=storage)
+    count = tuner.spec.trials if trials is None else trials
+    if count < 1 or workers < 1:
+        raise ValueError(
+            f"`trials >= 1` and `workers >= 1` must hold, but got ({count=}, {workers=})."
+        )
+    told = run_workers(
+        study, out=folder, storage=storage, trials=count, workers=workers, progress=progress
+    )
+    outcome = collect(tuner, told)
+    write_outputs(outcome, tuner, plot=plot)
+    return outcome

@@ -1,0 +1,81 @@
+"""``curvtrack autotune``: tune every Table 1 parameter for a new path, in one command.
+
+The search space (documented in the README) spans the paper's values widely; the goal is
+the fewest steps subject to the maximum position error and full coverage.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from curvtrack.sweep.designs import StudyError
+from curvtrack.sweep.study import Study, study_from_dict
+
+__all__ = ["AUTOTUNE_RANGES", "MIN_COVERAGE", "autotune_study"]
+
+#: The default search space: every Table 1 parameter. ``{e}`` is the --max-error bound.
+AUTOTUNE_RANGES: dict[str, dict[str, Any]] = {
+    "tracker.position_error_limit": {"low": 0.1, "high": 1.5, "scale_by_max_error": True},
+    "tracker.tangential_error_limit_deg": {"low": 1.0, "high": 15.0},
+    "tracker.speed_ratio_limit": {"low": 2.0, "high": 200.0, "log": True},
+    "tracker.increment_large_deg": {"low": 1.0, "high": 4.0},
+    "tracker.increment_small_deg": {"low": 0.1, "high": 1.0},
+    "tracker.curvature_limit": {"low": 1e-4, "high": 1e-2, "log": True},
+    "tracker.curvature_rate_limit": {"low": 1e-7, "high": 1e-2, "log": True},
+    "tracker.theta_gain": {"low": 0.1, "high": 1.0},
+}
+#: "Full coverage": the run must traverse this fraction of the reachable path. Runs that end
+#: at the workspace boundary stop a fraction of a millimetre short of it.
+MIN_COVERAGE = 0.99
+
+
+def _is_track_config(data: Any) -> bool:
+    return isinstance(data, dict) and "path" in data and "mechanism" in data
+
+
+def autotune_study(
+    source: str | Path, *, max_error: float, trials: int = 200, seed: int = 0
+) -> Study:
+    """A tuned study for a track config, or for a path config on the paper's arm."""
+    source = Path(source)
+    if not max_error > 0:
+        raise StudyError(f"--max-error: `max_error > 0` must hold, but got {max_error}")
+    try:
+        data = yaml.safe_load(source.read_text())
+    except FileNotFoundError:
+        raise StudyError(f"{source}: no such file") from None
+    except yaml.YAMLError as exc:
+        raise StudyError(f"{source}: malformed YAML: {exc}".splitlines()[0]) from None
+    parameters = {}
+    for key, spec in AUTOTUNE_RANGES.items():
+        spec = dict(spec)
+        if spec.pop("scale_by_max_error", False):
+            spec = {**spec, "low": spec["low"] * max_error, "high": spec["high"] * max_error}
+        parameters[key] = spec
+    if _is_track_config(data):
+        base, paths = str(source.resolve()), None
+    else:
+        from curvtrack.config import packaged_config
+
+        base, paths = str(packaged_config("paper_table1")), [str(source.resolve())]
+    study: dict[str, Any] = {
+        "name": f"autotune_{source.stem}",
+        "base": base,
+        "parameters": parameters,
+        "tune": {
+            "objectives": [{"metric": "steps", "direction": "minimize"}],
+            "constraints": [
+                f"max_position_error <= {max_error:g}",
+                f"coverage >= {MIN_COVERAGE:g}",
+            ],
+            "sampler": {"type": "tpe", "seed": seed},
+            "trials": trials,
+            "aggregate": "worst",
+        },
+    }
+    if paths is not None:
+        study["paths"] = paths
+    return study_from_dict(study, source=source.resolve().parent / "autotune.yaml")

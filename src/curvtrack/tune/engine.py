@@ -1,0 +1,286 @@
+"""Tuning: the paper's "trial runs, like the gains of a PD controller" as an optimisation.
+
+Each trial is one setting of the study's parameters, run on every path of the study. Its
+metrics are aggregated over the paths into the objectives, and each constraint becomes
+an Optuna constraint (``trial.set_constraint``): a hard requirement, never traded away.
+Trials are asked for, run and told in batches; a setting already run (the same resolved
+config, the same ``run_id``) is never run again, since the tracker is deterministic.
+
+The Optuna study lives in a storage (by default a journal file in the output folder), so
+running the command again resumes it, and several worker processes can share it.
+"""
+
+from __future__ import annotations
+
+import math
+import os  # noqa: F401
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from curvtrack.config import ConfigError, config_from_dict
+from curvtrack.sweep.designs import Categorical, Parameter, Range, StudyError
+from curvtrack.sweep.store import ResultsStore
+from curvtrack.sweep.study import Study, run_id_of
+from curvtrack.sweep.worker import run_batch
+from curvtrack.tune.samplers import make_sampler
+from curvtrack.tune.spec import TuneSpec, parse_tune
+
+if TYPE_CHECKING:
+    import optuna
+    import pandas as pd
+
+__all__ = ["TrialRecord", "TuneOutcome", "Tuner", "distributions_of", "open_storage"]
+
+JOURNAL_FILE = "optuna.journal"
+
+
+def distributions_of(parameters: Sequence[Parameter]) -> dict[str, Any]:
+    """Optuna distributions for the study's parameters (the sweep syntax)."""
+    import optuna.distributions as od
+
+    dists: dict[str, Any] = {}
+    for p in parameters:
+        if isinstance(p, Categorical):
+            dists[p.name] = od.CategoricalDistribution(list(p.values))
+        elif isinstance(p, Range):
+            if p.num is not None:
+                # A grid range: its points are the choices.
+                dists[p.name] = od.CategoricalDistribution(p.grid())
+            elif p.integer:
+                dists[p.name] = od.IntDistribution(
+                    int(p.low), int(p.high), log=p.log, step=int(p.step or 1)
+                )
+            else:
+                dists[p.name] = od.FloatDistribution(p.low, p.high, log=p.log, step=p.step)
+    return dists
+
+
+def open_storage(storage: str | None, out: Path) -> Any:
+    """The Optuna storage: a journal file (default: in ``out``) or an RDB URL as given."""
+    if storage is not None and "://" in storage:
+        return storage  # e.g. postgresql://user@host/db, passed straight to Optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    path = Path(storage) if storage is not None else out / JOURNAL_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return JournalStorage(JournalFileBackend(str(path)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrialRecord:
+    """One setting's aggregated result."""
+
+    values: tuple[float, ...]
+    violations: tuple[float, ...]
+    metrics: dict[str, float]
+    rows: list[dict[str, Any]]
+    failed: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        return not self.failed and all(v <= 0.0 for v in self.violations)
+
+
+class Tuner:
+    """Runs the trials of one tuned study (in this process; see :func:`run_workers`)."""
+
+    def __init__(self, study: Study, *, out: Path, storage: str | None = None) -> None:
+        if study.tune is None:
+            raise StudyError(f"{study.name}: the study has no `tune` section")
+        self.study = study
+        self.spec: TuneSpec = parse_tune(study.tune)
+        self.out = out
+        self.storage_arg = storage
+        self.dists = distributions_of(study.parameters)
+        if not self.dists:
+            raise StudyError("parameters: tuning needs at least one parameter to vary")
+        self.store = ResultsStore(out / "trial_store")
+        self._cache: dict[str, dict[str, Any]] = {}
+        stored = self.store.load()
+        if not stored.empty:
+            for row in stored.to_dict("records"):
+                self._cache.setdefault(str(row["run_id"]), _metrics_only(_str_keys(row)))
+
+    # -- evaluation --------------------------------------------------------------------------
+    def configs(
+        self, point: Mapping[str, Any]
+    ) -> list[tuple[str, str, dict[str, Any] | None, str]]:
+        """(path, run_id, resolved config or None, error) for a setting on every path."""
+        out: list[tuple[str, str, dict[str, Any] | None, str]] = []
+        for path_name, path in self.study.paths:
+            raw = self.study.config_for(point, path)
+            try:
+                resolved = config_from_dict(raw, origin=self.study.name).resolved()
+            except ConfigError as exc:
+                out.append((path_name, run_id_of(raw), None, str(exc)))
+                continue
+            out.append((path_name, run_id_of(resolved), resolved, ""))
+        return out
+
+    def evaluate(self, points: Sequence[Mapping[str, Any]]) -> list[TrialRecord]:
+        """Run the settings on every path (skipping runs already done) and aggregate."""
+        planned = [self.configs(p) for p in points]
+        todo: dict[str, dict[str, Any]] = {}
+        for runs in planned:
+            for _, run_id, config, _ in runs:
+                if config is not None and run_id not in self._cache:
+                    todo[run_id] = config
+        if todo:
+            rows = run_batch(list(todo.items()))
+            for row in rows:
+                self._cache[row["run_id"]] = _metrics_only(row)
+        return [self._record(point, runs) for point, runs in zip(points, planned, strict=True)]
+
+    def _record(
+        self, point: Mapping[str, Any], runs: list[tuple[str, str, dict[str, Any] | None, str]]
+    ) -> TrialRecord:
+        rows = []
+        errors = []
+        for path_name, run_id, config, error in runs:
+            if config is None:
+                row = {"run_id": run_id, "status": "failed", "error": error}
+            else:
+                row = dict(self._cache[run_id])
+            row = {"path": path_name, **point, **row}
+            rows.append(row)
+            if row["status"] != "ok":
+                errors.append(f"{path_name}: {row['error']}")
+        spec = self.spec
+        if errors:
+            nan = math.nan
+            return TrialRecord(
+                values=tuple(nan for _ in spec.objectives),
+                violations=tuple(math.inf for _ in spec.constraints),
+                metrics={},
+                rows=rows,
+                failed="; ".join(errors),
+            )
+
+        def agg(metric: str, sign: float) -> float:
+            return spec.aggregate([float(r[metric]) for r in rows], sign)
+
+        values = tuple(agg(o.metric, o.sign) for o in spec.objectives)
+        violations = tuple(c.violation(agg(c.metric, c.sign)) for c in spec.constraints)
+        metrics = {o.metric: v for o, v in zip(spec.objectives, values, strict=True)}
+        for c in spec.constraints:
+            metrics.setdefault(c.metric, agg(c.metric, c.sign))
+        return TrialRecord(values=values, violations=violations, metrics=metrics, rows=rows)
+
+    # -- the Optuna loop ----------------------------------------------------------------------
+    def optuna_study(self, seed_offset: int = 0) -> optuna.Study:
+        import optuna
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        sampler_spec = self.spec.sampler
+        if sampler_spec.seed is not None and seed_offset:
+            from dataclasses import replace
+
+            sampler_spec = replace(sampler_spec, seed=sampler_spec.seed + seed_offset)
+        directions: list[Literal["minimize", "maximize"]] = [
+            "minimize" if o.direction == "minimize" else "maximize" for o in self.spec.objectives
+        ]
+        study = optuna.create_study(
+            storage=open_storage(self.storage_arg, self.out),
+            sampler=make_sampler(sampler_spec),
+            study_name=self.study.name,
+            directions=directions,
+            load_if_exists=True,
+        )
+        stored = [d.name.lower() for d in study.directions]
+        if stored != directions:
+            raise StudyError(
+                f"tune.objectives: the stored study {self.study.name!r} has directions "
+                f"{stored}, but the study file asks for {directions}; use another --out or "
+                "--storage"
+            )
+        return study
+
+    def run(self, trials: int, *, seed_offset: int = 0, progress: bool = False) -> int:
+        """Ask, run and tell ``trials`` more trials in batches; return how many were told."""
+        import optuna
+        from optuna.trial import TrialState
+        from tqdm import tqdm
+
+        study = self.optuna_study(seed_offset)
+        told = 0
+        bar = tqdm(total=trials, disable=not progress, unit="trial", desc=self.study.name)
+        try:
+            while told < trials:
+                size = min(self.spec.batch, trials - told)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                    asked = [study.ask(fixed_distributions=self.dists) for _ in range(size)]
+                records = self.evaluate([t.params for t in asked])
+                rows: list[dict[str, Any]] = []
+                for trial, record in zip(asked, records, strict=True):
+                    rows.extend({"trial": trial.number, **r} for r in record.rows)
+                    for c, v in zip(self.spec.constraints, record.violations, strict=True):
+                        trial.set_constraint(c.text, v)
+                    for key, value in record.metrics.items():
+                        trial.set_user_attr(key, value)
+                    if record.failed:
+                        trial.set_user_attr("error", record.failed)
+                        study.tell(trial, state=TrialState.FAIL)
+                    else:
+                        study.tell(trial, list(record.values))
+                self.store.append(rows)
+                told += size
+                bar.update(size)
+        finally:
+            bar.close()
+        return told
+
+
+def _str_keys(row: Mapping[Any, Any]) -> dict[str, Any]:
+    return {str(k): v for k, v in row.items()}
+
+
+def _metrics_only(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A stored run row without the columns that belong to a trial (number, parameters)."""
+    keep = {"run_id", "status", "error", "wall_time_s", "config"}
+    from curvtrack.sweep.study import METRICS
+
+    keep.update(METRICS)
+    return {k: row.get(k) for k in keep if k in row}
+
+
+def _worker(study: Study, out: Path, storage: str | None, trials: int, seed_offset: int) -> int:
+    return Tuner(study, out=out, storage=storage).run(trials, seed_offset=seed_offset)
+
+
+def run_workers(
+    study: Study, *, out: Path, storage: str | None, trials: int, workers: int, progress: bool
+) -> int:
+    """Run ``trials`` trials: here when ``workers`` is 1, else in that many processes that
+    share the storage. Each worker's sampler is seeded apart, so they do not propose alike."""
+    if workers == 1:
+        return Tuner(study, out=out, storage=storage).run(trials, progress=progress)
+    shares = [trials // workers + (1 if k < trials % workers else 0) for k in range(workers)]
+    Tuner(study, out=out, storage=storage).optuna_study()  # create it once, before the race
+    ctx = get_context("spawn")
+    with ctx.Pool(workers) as pool:
+        results = [
+            pool.apply_async(_worker, (study, out, storage, share, k))
+            for k, share in enumerate(shares)
+            if share
+        ]
+        return sum(r.get() for r in results)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TuneOutcome:
+    """Everything a tuning run produced."""
+
+    study: Study
+    spec: TuneSpec
+    trials: pd.DataFrame  # one row per trial and path
+    per_trial: pd.DataFrame  # one row per trial: parameters, aggregated metrics, feasibility
+    chosen: int | None  # the chosen trial's number; None when no setting is feasible
+    pareto: pd.DataFrame | None
+    out: Path
+    told: int

@@ -1,0 +1,373 @@
+"""Tuning with Optuna: the tune section, hard constraints, storage, workers, outputs."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from curvtrack.cli import main
+from curvtrack.sweep.designs import StudyError
+from curvtrack.sweep.study import load_study
+from curvtrack.tune import engine as engine_module
+from curvtrack.tune import tune
+from curvtrack.tune.spec import Aggregate, parse_constraint, parse_tune
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = REPO / "configs"
+PAPER_STEPS = 114  # curvtrack's Table 1 run (README)
+
+SPACE = """
+parameters:
+  tracker.position_error_limit: {{low: 2.0, high: 12.0}}
+  tracker.tangential_error_limit_deg: {{low: 1.0, high: 12.0}}
+  tracker.increment_large_deg: {{low: 1.0, high: 4.0}}
+  tracker.increment_small_deg: {{low: 0.2, high: 1.0}}
+  tracker.curvature_limit: {{low: 0.0001, high: 0.01, log: true}}
+  tracker.theta_gain: {{low: 0.1, high: 1.0}}
+"""
+
+
+def tuned(write_study: Callable[..., Path], tune_section: str, paths: str = "") -> Path:
+    body = "name: t\nbase: {configs}/paper_table1.yaml\n" + paths + SPACE + tune_section
+    return write_study(body)
+
+
+# -- the tune section ----------------------------------------------------------------------------
+
+
+def test_aggregates_by_hand() -> None:
+    values = [3.0, 9.0, 6.0]
+    assert Aggregate(kind="worst")(values, 1.0) == 9.0
+    assert Aggregate(kind="worst")(values, -1.0) == 3.0  # maximised: the smallest is worst
+    assert Aggregate(kind="mean")(values, 1.0) == 6.0
+    # quantile 0.75 of (3, 6, 9) towards the worse side: position 1.5 -> 7.5
+    assert Aggregate(kind="quantile", q=0.75)(values, 1.0) == pytest.approx(7.5)
+    assert Aggregate(kind="quantile", q=0.75)(values, -1.0) == pytest.approx(4.5)
+    assert math.isnan(Aggregate(kind="mean")([1.0, math.nan], 1.0))
+
+
+def test_constraints_are_hard_limits() -> None:
+    upper = parse_constraint("max_position_error <= 5", "c")
+    lower = parse_constraint("coverage >= 0.99", "c")
+    assert upper.violation(4.0) == -1.0
+    assert upper.holds(5.0)
+    assert not upper.holds(5.0001)
+    assert lower.violation(0.98) == pytest.approx(0.01)
+    assert lower.violation(math.nan) == math.inf
+
+
+@pytest.mark.parametrize(
+    ("section", "message"),
+    [
+        ({"objectives": [{"metric": "speed"}]}, r"tune\.objectives\[0\]: unknown metric 'speed'"),
+        ({"sampler": {"type": "annealing"}}, r"unknown sampler 'annealing'; valid samplers: tpe"),
+        ({"constraints": ["max_position_error < = 5"]}, r"malformed constraint"),
+        ({"constraints": ["max_position_error <= five"]}, r"malformed constraint"),
+        ({"constraints": ["speed <= 5"]}, r"unknown metric 'speed'"),
+        ({"constraints": [5]}, r"a constraint is a string"),
+        (
+            {
+                "objectives": [{"metric": "steps"}, {"metric": "max_position_error"}],
+                "sampler": {"type": "cmaes"},
+            },
+            r"cmaes optimises a single objective, but 2 objectives are given",
+        ),
+        ({"aggregate": "median"}, r"tune\.aggregate: must be worst, mean or quantile:Q"),
+        ({"aggregate": "quantile:1.5"}, r"the quantile must be in \[0, 1\]"),
+        ({"trials": 0}, r"tune\.trials: must be a whole number >= 1"),
+        ({"budget": 3}, r"tune: unknown key 'budget'; valid keys: objectives"),
+        (
+            {"objectives": [{"metric": "steps", "direction": "down"}]},
+            r"must be minimize or maximize",
+        ),
+    ],
+)
+def test_bad_tune_sections(section: dict[str, object], message: str) -> None:
+    with pytest.raises(StudyError, match=message) as info:
+        parse_tune(section)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("tune_section", "message"),
+    [
+        ("tune: {{objectives: [{{metric: speed}}]}}\n", "unknown metric 'speed'"),
+        ("tune: {{sampler: {{type: annealing}}}}\n", "unknown sampler 'annealing'"),
+        ("tune: {{constraints: ['max_position_error =< 5']}}\n", "malformed constraint"),
+        (
+            "tune:\n  objectives: [{{metric: steps}}, {{metric: coverage, direction: maximize}}]\n"
+            "  sampler: {{type: cmaes}}\n",
+            "cmaes optimises a single objective",
+        ),
+    ],
+)
+def test_bad_tune_sections_exit_2(
+    tune_section: str,
+    message: str,
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    study = tuned(write_study, tune_section)
+    assert main(["tune", str(study), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("curvtrack: error: ")
+    assert message in err
+
+
+def test_gp_without_torch_is_a_clear_error(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    pytest.importorskip("optuna")
+    if __import__("importlib").util.find_spec("torch") is not None:
+        pytest.skip("PyTorch is installed here: the gp sampler works")
+    study = tuned(write_study, "tune: {{sampler: {{type: gp}}, trials: 2}}\n")
+    with pytest.raises(StudyError, match=r"gp needs PyTorch.*curvtrack\[gp\]"):
+        tune(study, out=tmp_path / "o", plot=False)
+
+
+# -- tuning on the paper's path ----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def paper_tuning(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    folder = tmp_path_factory.mktemp("paper")
+    study = folder / "study.yaml"
+    study.write_text(
+        ("name: paper10\nbase: {configs}/paper_table1.yaml\n" + SPACE).format(configs=CONFIGS)
+        + "tune:\n  constraints: ['max_position_error <= 10', 'coverage >= 0.99']\n"
+        "  sampler: {type: tpe, seed: 3}\n  trials: 48\n"
+    )
+    return folder / "out", tune(study, out=folder / "out")
+
+
+def test_tuned_setting_beats_table1_within_the_limit(paper_tuning: tuple[Path, object]) -> None:
+    _, outcome = paper_tuning
+    assert outcome.chosen is not None
+    rows = outcome.trials[outcome.trials["trial"] == outcome.chosen]
+    assert len(rows) == 1
+    row = rows.iloc[0]
+    assert row["max_position_error"] <= 10.0
+    assert row["coverage"] >= 0.99
+    assert row["steps"] < PAPER_STEPS
+    # The chosen setting is the feasible one with the fewest steps.
+    feasible = outcome.per_trial[outcome.per_trial["feasible"]]
+    assert row["steps"] == feasible["steps"].min()
+    # Infeasible trials are never chosen, however few steps they take.
+    assert set(outcome.per_trial.columns) >= {"constraint: max_position_error <= 10", "feasible"}
+
+
+def test_track_best_yaml_gives_the_reported_metrics(
+    paper_tuning: tuple[Path, object], tmp_path: Path
+) -> None:
+    out, outcome = paper_tuning
+    assert main(["track", str(out / "best.yaml"), "--no-plot", "--out", str(tmp_path / "b")]) == 0
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    row = outcome.trials[outcome.trials["trial"] == outcome.chosen].iloc[0]
+    for metric in (
+        "steps",
+        "corrections",
+        "switches",
+        "max_position_error",
+        "coverage",
+        "termination",
+    ):
+        assert summary[metric] == row[metric], metric
+
+
+def test_outputs_are_written(paper_tuning: tuple[Path, object]) -> None:
+    out, outcome = paper_tuning
+    trials = pd.read_csv(out / "trials.csv")
+    assert len(trials) == 48  # one row per trial and path
+    assert sorted(trials["trial"]) == list(range(48))
+    for name in (
+        "fig_tune_history.png",
+        "fig_tune_pareto.png",
+        "fig_tune_importances.png",
+        "fig_tune_overlay.png",
+    ):
+        assert (out / name).read_bytes().startswith(b"\x89PNG"), name
+    summary = json.loads((out / "tune_summary.json").read_text())
+    assert summary["chosen_trial"] == outcome.chosen
+
+
+# -- a path of our choice: the closed circle, 5 mm ---------------------------------------------
+
+
+def test_circle_with_5mm_meets_the_limit_where_the_paper_settings_do_not(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    from curvtrack.tune.engine import Tuner
+    from curvtrack.tune.report import default_summaries
+
+    study = tuned(
+        write_study,
+        "tune:\n  constraints: ['max_position_error <= 5', 'coverage >= 0.99']\n"
+        "  sampler: {{type: tpe, seed: 1}}\n  trials: 40\n",
+        paths="paths: [{configs}/paths/circle.yaml]\n",
+    )
+    outcome = tune(study, out=tmp_path / "o", plot=False)
+    ((_, paper, _),) = default_summaries(Tuner(load_study(study), out=tmp_path / "o"))
+    assert paper.max_position_error > 5.0  # the paper's settings miss the limit here
+    row = outcome.trials[outcome.trials["trial"] == outcome.chosen].iloc[0]
+    assert row["max_position_error"] <= 5.0
+    assert row["coverage"] >= 0.99
+
+
+# -- storage, workers, resume, determinism ------------------------------------------------------
+
+
+def test_serial_runs_with_a_seed_are_reproducible(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    study = tuned(write_study, "tune: {{sampler: {{type: tpe, seed: 7}}, trials: 20, batch: 4}}\n")
+    a = tune(study, out=tmp_path / "a", plot=False)
+    b = tune(study, out=tmp_path / "b", plot=False)
+    pd.testing.assert_frame_equal(a.per_trial, b.per_trial)
+    assert a.chosen == b.chosen
+
+
+def test_resume_continues_the_same_study(write_study: Callable[..., Path], tmp_path: Path) -> None:
+    study = tuned(write_study, "tune: {{sampler: {{type: tpe, seed: 2}}, trials: 10}}\n")
+    first = tune(study, out=tmp_path / "o", plot=False)
+    second = tune(study, out=tmp_path / "o", trials=6, plot=False)
+    assert sorted(first.per_trial["trial"]) == list(range(10))
+    assert sorted(second.per_trial["trial"]) == list(range(16))
+    pd.testing.assert_frame_equal(
+        second.per_trial[second.per_trial["trial"] < 10].reset_index(drop=True),
+        first.per_trial.reset_index(drop=True),
+    )
+
+
+def test_a_repeated_setting_is_not_run_twice(
+    write_study: Callable[..., Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    study = write_study(
+        "name: t\nbase: {configs}/paper_table1.yaml\nparameters:\n"
+        "  tracker.position_error_limit: [5, 10]\n  tracker.theta_gain: [0.3, 0.5]\n"
+        "tune: {{sampler: {{type: random, seed: 0}}, trials: 16}}\n"
+    )
+    seen: list[str] = []
+    real = engine_module.run_batch
+
+    def counting(batch):  # records every run actually computed
+        seen.extend(run_id for run_id, _ in batch)
+        return real(batch)
+
+    monkeypatch.setattr(engine_module, "run_batch", counting)
+    outcome = tune(study, out=tmp_path / "o", plot=False)
+    assert len(outcome.per_trial) == 16
+    assert len(seen) == len(set(seen)) <= 4
+    # Resuming runs nothing already stored.
+    seen.clear()
+    tune(study, out=tmp_path / "o", trials=8, plot=False)
+    assert seen == []
+
+
+def test_two_workers_share_one_journal(write_study: Callable[..., Path], tmp_path: Path) -> None:
+    """Real processes, one journal file: exactly the trials asked for, none lost."""
+    study = tuned(write_study, "tune: {{sampler: {{type: tpe, seed: 4}}, trials: 30, batch: 3}}\n")
+    out = tmp_path / "o"
+    journal = tmp_path / "shared.journal"
+    args = [
+        "tune",
+        str(study),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--storage",
+        str(journal),
+        "--no-plot",
+    ]
+    proc = subprocess.run(
+        [sys.executable, "-m", "curvtrack", *args], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert re.search(r"study t: 30 trials \(30 new\)", proc.stdout)
+    outcome = tune(study, out=out, storage=str(journal), trials=2, plot=False)
+    numbers = sorted(outcome.per_trial["trial"])
+    assert numbers == list(range(32))
+    assert set(outcome.per_trial["state"]) <= {"complete", "fail"}
+    trials = pd.read_csv(out / "trials.csv")
+    assert sorted(trials["trial"]) == list(range(32))
+
+
+# -- several objectives, and no feasible setting -----------------------------------------------
+
+
+def test_multi_objective_writes_the_pareto_set(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    study = tuned(
+        write_study,
+        "tune:\n  objectives: [{{metric: steps}}, {{metric: max_position_error}}]\n"
+        "  constraints: ['coverage >= 0.99']\n  sampler: {{type: nsga2, seed: 1}}\n  trials: 30\n",
+    )
+    outcome = tune(study, out=tmp_path / "o")
+    pareto = pd.read_csv(tmp_path / "o" / "pareto.csv")
+    assert len(pareto) >= 1
+    feasible = outcome.per_trial[outcome.per_trial["feasible"]]
+    for _, p in pareto.iterrows():  # nothing feasible dominates a Pareto member
+        better = (feasible["steps"] <= p["steps"]) & (
+            feasible["max_position_error"] <= p["max_position_error"]
+        )
+        strictly = (feasible["steps"] < p["steps"]) | (
+            feasible["max_position_error"] < p["max_position_error"]
+        )
+        assert not (better & strictly).any()
+    assert outcome.chosen in set(pareto["trial"])
+
+
+def test_no_feasible_setting_is_said_plainly(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    study = tuned(
+        write_study, "tune: {{constraints: ['max_position_error <= 0.001'], trials: 6}}\n"
+    )
+    assert main(["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]) == 0
+    assert "no feasible setting was found" in capsys.readouterr().out
+    assert not (tmp_path / "o" / "best.yaml").exists()
+
+
+def test_autotune_a_path_config(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "auto"
+    args = ["autotune", str(CONFIGS / "paths" / "sine.yaml"), "--max-error", "5", "--trials", "24"]
+    assert main([*args, "--out", str(out), "--no-plot"]) == 0
+    printed = capsys.readouterr().out
+    assert "constraints: max_position_error <= 5, coverage >= 0.99" in printed
+    best = yaml.safe_load((out / "best.yaml").read_text())
+    assert best["mechanism"]["l1"] == 500.0  # the paper's arm
+    assert best["path"]["name"] == "sine"
+    assert main(["track", str(out / "best.yaml"), "--no-plot", "--out", str(tmp_path / "t")]) == 0
+    summary = json.loads((tmp_path / "t" / "summary.json").read_text())
+    assert summary["max_position_error"] <= 5.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["autotune", "{configs}/paths/sine.yaml", "--max-error", "-1"],
+            "must be a positive finite number",
+        ),
+        (["autotune", "{configs}/nope.yaml", "--max-error", "5"], "no such file"),
+        (["tune", "{configs}/paper_table1.yaml"], "unknown key"),
+    ],
+)
+def test_bad_tune_commands_exit_2(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([a.format(configs=CONFIGS) for a in args]) == 2
+    err = capsys.readouterr().err
+    assert message in err.splitlines()[-1]

@@ -371,3 +371,13 @@ def test_bad_tune_commands_exit_2(
     assert main([a.format(configs=CONFIGS) for a in args]) == 2
     err = capsys.readouterr().err
     assert message in err.splitlines()[-1]
+
+
+@pytest.mark.parametrize("sampler", ["tpe", "nsga2", "cmaes", "random", "qmc"])
+def test_every_sampler_runs(sampler: str, write_study: Callable[..., Path], tmp_path: Path) -> None:
+    study = tuned(
+        write_study, f"tune: {{{{sampler: {{{{type: {sampler}, seed: 1}}}}, trials: 6}}}}\n"
+    )
+    outcome = tune(study, out=tmp_path / "o", plot=False)
+    assert len(outcome.per_trial) == 6
+    assert outcome.per_trial["state"].eq("complete").all()

@@ -152,6 +152,14 @@ def plot_tradeoff(data: TradeoffData) -> Figure:
             s, e, "s", ms=9, color="tab:orange", mec="k", label="base settings" if k == 0 else None
         )
         ax.annotate(path, (s, e), xytext=(6, 4), textcoords="offset points", fontsize="small")
+    # Zoom on where the trade-off is: the bulk of the trials, the front and the base settings.
+    keep_x = [*data.steps, *(s for _, s, _ in data.defaults)]
+    keep_y = [*data.max_error, *(e for _, _, e in data.defaults)]
+    if len(keep_x) > 10:
+        marks_x = [*(s for _, s, _ in data.defaults), *(p[0] for p in data.front)]
+        marks_y = [*(e for _, _, e in data.defaults), *(p[1] for p in data.front)]
+        ax.set_xlim(0, 1.1 * max(float(np.percentile(keep_x, 90)), *marks_x))
+        ax.set_ylim(0, 1.1 * max(float(np.percentile(keep_y, 90)), *marks_y))
     ax.set_xlabel("steps")
     ax.set_ylabel("max position error (mm)")
     ax.set_title("Steps against max position error: trials, front, chosen and base settings")

@@ -381,3 +381,21 @@ def test_every_sampler_runs(sampler: str, write_study: Callable[..., Path], tmp_
     outcome = tune(study, out=tmp_path / "o", plot=False)
     assert len(outcome.per_trial) == 6
     assert outcome.per_trial["state"].eq("complete").all()
+
+
+def test_constraints_hold_on_every_path_whatever_the_aggregate(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """Table 1 gives 12.03 mm on the paper's path and 5.62 mm on the circle: a mean of
+    8.8 mm is under 10, but the paper's path is not, so the setting is infeasible."""
+    study = write_study(
+        "name: t\nbase: {configs}/paper_table1.yaml\n"
+        "paths: [{configs}/paths/paper.yaml, {configs}/paths/circle.yaml]\n"
+        "parameters:\n  tracker.position_error_limit: [10.0]\n"
+        "tune: {{constraints: ['max_position_error <= 10'], aggregate: mean, trials: 2}}\n"
+    )
+    outcome = tune(study, out=tmp_path / "o", plot=False)
+    assert not outcome.per_trial["feasible"].any()
+    assert outcome.chosen is None
+    errors = outcome.trials.groupby("path")["max_position_error"].first()
+    assert errors["paper"] > 10.0 > errors.mean()

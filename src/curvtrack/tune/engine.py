@@ -27,7 +27,7 @@ from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import Study, run_id_of
 from curvtrack.sweep.worker import run_batch
 from curvtrack.tune.samplers import make_sampler
-from curvtrack.tune.spec import TuneSpec, parse_tune
+from curvtrack.tune.spec import Aggregate, TuneSpec, parse_tune
 
 if TYPE_CHECKING:
     import optuna
@@ -165,10 +165,15 @@ class Tuner:
             return spec.aggregate([float(r[metric]) for r in rows], sign)
 
         values = tuple(agg(o.metric, o.sign) for o in spec.objectives)
-        violations = tuple(c.violation(agg(c.metric, c.sign)) for c in spec.constraints)
+        # A constraint must hold on every path, whatever the aggregate of the objectives:
+        # its value is the worst path's.
+        worst = Aggregate(kind="worst")
+        violations = tuple(
+            c.violation(worst([float(r[c.metric]) for r in rows], c.sign)) for c in spec.constraints
+        )
         metrics = {o.metric: v for o, v in zip(spec.objectives, values, strict=True)}
         for c in spec.constraints:
-            metrics.setdefault(c.metric, agg(c.metric, c.sign))
+            metrics.setdefault(c.metric, worst([float(r[c.metric]) for r in rows], c.sign))
         return TrialRecord(values=values, violations=violations, metrics=metrics, rows=rows)
 
     # -- the Optuna loop ----------------------------------------------------------------------

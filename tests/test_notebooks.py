@@ -24,5 +24,5 @@ def test_notebook_runs(notebook: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     namespace: dict[str, object] = {"__name__": "__notebook__"}
     for source, k in code:
         # The notebook's own asserts are the checks; a cell that raises fails the test.
-        exec(compile(source, f"{notebook.name}[cell {k}]", "exec"), namespace)  # noqa: S102
+        exec(compile(source, f"{notebook.name}[cell {k}]", "exec"), namespace)
     assert os.getcwd() == str(notebook.parent)

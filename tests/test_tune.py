@@ -399,3 +399,28 @@ def test_constraints_hold_on_every_path_whatever_the_aggregate(
     assert outcome.chosen is None
     errors = outcome.trials.groupby("path")["max_position_error"].first()
     assert errors["paper"] > 10.0 > errors.mean()
+
+
+def test_an_interrupt_keeps_the_trials_told(
+    write_study: Callable[..., Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    study = tuned(write_study, "tune: {{sampler: {{type: tpe, seed: 5}}, trials: 12, batch: 4}}\n")
+    real = engine_module.run_batch
+    calls = {"n": 0}
+
+    def interrupted(batch):  # Ctrl-C during the third batch
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(batch)
+
+    monkeypatch.setattr(engine_module, "run_batch", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        tune(study, out=tmp_path / "o", plot=False)
+    trials = pd.read_csv(tmp_path / "o" / "trials.csv")
+    assert sorted(set(trials["trial"])) == list(range(8))  # the two batches told
+    monkeypatch.setattr(engine_module, "run_batch", real)
+    again = tune(study, out=tmp_path / "o", trials=4, plot=False)
+    states = again.per_trial.set_index("trial")["state"]
+    assert (states.loc[8:11] == "fail").all()  # the interrupted batch, not left running
+    assert (states.loc[12:15] == "complete").all()

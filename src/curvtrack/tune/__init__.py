@@ -42,9 +42,14 @@ def tune(
         raise ValueError(
             f"`trials >= 1` and `workers >= 1` must hold, but got ({count=}, {workers=})."
         )
-    told = run_workers(
-        study, out=folder, storage=storage, trials=count, workers=workers, progress=progress
-    )
+    try:
+        told = run_workers(
+            study, out=folder, storage=storage, trials=count, workers=workers, progress=progress
+        )
+    except KeyboardInterrupt:
+        # Every trial told so far is in the storage; write the outputs of those, then stop.
+        write_outputs(collect(tuner), tuner, plot=False)
+        raise
     outcome = collect(tuner, told)
     write_outputs(outcome, tuner, plot=plot)
     return outcome

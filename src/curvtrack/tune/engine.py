@@ -220,7 +220,14 @@ class Tuner:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                     asked = [study.ask(fixed_distributions=self.dists) for _ in range(size)]
-                records = self.evaluate([t.params for t in asked])
+                try:
+                    records = self.evaluate([t.params for t in asked])
+                except KeyboardInterrupt:
+                    # Leave no trial running in the storage: the interrupted ones failed.
+                    for trial in asked:
+                        trial.set_user_attr("error", "interrupted")
+                        study.tell(trial, state=TrialState.FAIL)
+                    raise
                 rows: list[dict[str, Any]] = []
                 for trial, record in zip(asked, records, strict=True):
                     rows.extend({"trial": trial.number, **r} for r in record.rows)

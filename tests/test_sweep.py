@@ -120,7 +120,8 @@ def test_failing_runs_are_recorded_and_the_sweep_goes_on(
         return real(config)
 
     monkeypatch.setattr(worker_module, "run_track", flaky)
-    table = run(study, workers=1, out=tmp_path / "out", progress=False)
+    # run_track is the reference engine's entry point, so the injection needs that engine.
+    table = run(study, workers=1, out=tmp_path / "out", progress=False, engine="reference")
     assert len(table) == 8
     invalid = table["tracker.increment_small_deg"] == 2.0
     injected = (table["tracker.position_error_limit"] == 5) & ~invalid

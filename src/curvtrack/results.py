@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from curvtrack.mechanisms.base import Mechanism
     from curvtrack.paths.base import DesiredPath, PathPoint
 
-__all__ = ["StepLog", "TrackResult", "TrackSummary"]
+__all__ = ["StepLog", "TrackResult", "TrackSummary", "build_summary"]
 
 STEP_COLUMNS = (
     "step",
@@ -129,6 +129,45 @@ class TrackSummary:
         return asdict(self)
 
 
+def build_summary(
+    *,
+    path: DesiredPath,
+    position_error_limit: float,
+    reachable_length: float,
+    steps: int,
+    corrections_lambda: int,
+    corrections_mu: int,
+    switches: int,
+    max_position_error: float,
+    sum_sq_position_error: float,
+    logged: int,
+    max_abs_tangential_error: float,
+    u_first: float,
+    u_last: float,
+    termination: str,
+) -> TrackSummary:
+    """The summary of a run from the figures both engines keep (angles in radians): the
+    one place where they become the metrics."""
+    worst, limit, reach = max_position_error, position_error_limit, reachable_length
+    traversed = path.arc_length(u_last) - path.arc_length(u_first)
+    return TrackSummary(
+        steps=steps,
+        corrections=corrections_lambda + corrections_mu,
+        corrections_lambda=corrections_lambda,
+        corrections_mu=corrections_mu,
+        switches=switches,
+        max_position_error=worst,
+        overshoot_pct=100.0 * (worst - limit) / limit,
+        rms_position_error=math.sqrt(sum_sq_position_error / logged),
+        max_tangential_error_deg=math.degrees(max_abs_tangential_error),
+        coverage=min(1.0, traversed / reach) if reach > 0.0 else 0.0,
+        termination=termination,
+        path_length=path.length,
+        reachable_length=reach,
+        traversed_length=traversed,
+    )
+
+
 @dataclass(frozen=True, kw_only=True)
 class TrackResult:
     """One tracking run: what the tracker logged and what it ran on."""
@@ -143,26 +182,24 @@ class TrackResult:
     @property
     def summary(self) -> TrackSummary:
         log = self.log
-        errors = log.position_error
-        worst = max(errors)
-        limit = self.settings.position_error_limit
-        traversed = self.path.arc_length(log.u[-1]) - self.path.arc_length(log.u[0])
-        reach = self.reachable_length
-        return TrackSummary(
+        sum_sq = 0.0
+        for v in log.position_error:
+            sum_sq += v * v
+        return build_summary(
+            path=self.path,
+            position_error_limit=self.settings.position_error_limit,
+            reachable_length=self.reachable_length,
             steps=log.step[-1],
-            corrections=log.corrections_lambda + log.corrections_mu,
             corrections_lambda=log.corrections_lambda,
             corrections_mu=log.corrections_mu,
             switches=log.switches,
-            max_position_error=worst,
-            overshoot_pct=100.0 * (worst - limit) / limit,
-            rms_position_error=math.sqrt(sum(v * v for v in errors) / len(errors)),
-            max_tangential_error_deg=math.degrees(max(abs(t) for t in log.tangential_error)),
-            coverage=min(1.0, traversed / reach) if reach > 0.0 else 0.0,
+            max_position_error=max(log.position_error),
+            sum_sq_position_error=sum_sq,
+            logged=len(log.position_error),
+            max_abs_tangential_error=max(abs(t) for t in log.tangential_error),
+            u_first=log.u[0],
+            u_last=log.u[-1],
             termination=str(self.termination),
-            path_length=self.path.length,
-            reachable_length=reach,
-            traversed_length=traversed,
         )
 
     def to_pandas(self) -> pd.DataFrame:

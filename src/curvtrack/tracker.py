@@ -49,7 +49,8 @@ def reachable_length(path: DesiredPath, mechanism: Mechanism) -> float:
     key = ("reachable_length", mechanism)
     if key not in path.memo:
         path.memo[key] = _reachable_length(path, mechanism)
-    return path.memo[key]
+    length: float = path.memo[key]
+    return length
 
 
 def _reachable_length(path: DesiredPath, mechanism: Mechanism) -> float:

@@ -14,7 +14,7 @@ import itertools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Hashable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 __all__ = ["DesiredPath", "PathPoint"]
 
@@ -70,8 +70,9 @@ class DesiredPath(ABC):
         self._knots: list[float] | None = None
         self._cumulative: list[float] | None = None
         self._knot_points: list[tuple[float, float]] | None = None
-        #: Memo of what depends on the path and a mechanism only (the reachable length).
-        self.memo: dict[Hashable, float] = {}
+        #: Memo of what is derived from the path alone or with a mechanism (the reachable
+        #: length, the fast engine's arrays).
+        self.memo: dict[Hashable, Any] = {}
 
     # -- what a subclass provides -------------------------------------------------------
     @abstractmethod

@@ -8,6 +8,7 @@ run whose resolved config (its ``run_id``) is already stored.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import platform
@@ -28,7 +29,7 @@ import pandas as pd
 from curvtrack import __version__
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import METRICS, RunSpec, Study, load_study
-from curvtrack.sweep.worker import run_batch, watch_parent
+from curvtrack.sweep.worker import ENGINES, run_batch, watch_parent
 
 __all__ = ["SweepOutcome", "default_workers", "materialize", "run", "run_study"]
 
@@ -84,19 +85,29 @@ def materialize(study: Study, specs: Sequence[RunSpec], stored: pd.DataFrame) ->
             row[name] = spec.point.get(name)
         found = by_id.get(spec.run_id)
         if found is None:
-            row.update(status="pending", error=spec.error)
+            row.update(status="pending", error=spec.error, engine="")
         else:
             row.update({str(k): v for k, v in found.items() if k != "run_id"})
         rows.append(row)
     table = pd.DataFrame(rows)
-    for col in (*METRICS, "status", "error", "wall_time_s", "config"):
+    for col in (*METRICS, "status", "error", "engine", "wall_time_s", "config"):
         if col not in table:
             table[col] = np.nan
     for col in _INT_METRICS:
         table[col] = table[col].astype("Int64")
-    for col in ("status", "error", "termination", "config"):
+    for col in ("status", "error", "engine", "termination", "config"):
         table[col] = table[col].fillna("").astype(str)
-    ordered = ["run_id", "path", *names, "status", "error", *METRICS, "wall_time_s", "config"]
+    ordered = [
+        "run_id",
+        "path",
+        *names,
+        "status",
+        "error",
+        "engine",
+        *METRICS,
+        "wall_time_s",
+        "config",
+    ]
     rest = [c for c in table.columns if c not in ordered]
     return table[ordered + rest]
 
@@ -110,8 +121,13 @@ def run_study(
     progress: bool | None = None,
     batch_seconds: float = 0.25,
     runner: Callable[[Sequence[tuple[str, Any]]], list[dict[str, Any]]] = run_batch,
+    engine: str = "fast",
 ) -> SweepOutcome:
     """Run ``study``; see :func:`run` for the arguments."""
+    if engine not in ENGINES:
+        raise ValueError(f"`engine` must be one of {ENGINES}, but got {engine!r}.")
+    if runner is run_batch:
+        runner = functools.partial(run_batch, engine=engine)
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise ValueError(f"`workers >= 1` must hold, but got {workers=}.")
@@ -133,7 +149,13 @@ def run_study(
     if invalid:
         store.append(
             [
-                {"run_id": s.run_id, "status": "failed", "error": s.error, "wall_time_s": 0.0}
+                {
+                    "run_id": s.run_id,
+                    "status": "failed",
+                    "error": s.error,
+                    "engine": "",
+                    "wall_time_s": 0.0,
+                }
                 for s in invalid
             ]
         )
@@ -288,11 +310,14 @@ def run(
     out: str | Path | None = None,
     fresh: bool = False,
     progress: bool | None = None,
+    engine: str = "fast",
 ) -> pd.DataFrame:
     """Run a study and return its results table (one row per setting and path).
 
     ``study`` is a :class:`Study` or a study file. ``workers`` defaults to all cores;
     ``out`` to ``runs/<name>``. Runs already stored there are skipped unless ``fresh``.
+    ``engine`` is ``fast`` (the compiled engine, the reference for the runs it cannot
+    take) or ``reference``; the table's ``engine`` column says which gave each row.
     """
     if not isinstance(study, Study):
         study = load_study(study)
@@ -302,4 +327,5 @@ def run(
         out=None if out is None else Path(out),
         fresh=fresh,
         progress=progress,
+        engine=engine,
     ).table

@@ -6,6 +6,7 @@ Kept free of pandas and plotting so that spawned workers start quickly.
 from __future__ import annotations
 
 import json
+import math
 import os
 import threading
 import time
@@ -14,11 +15,16 @@ from typing import Any
 
 from curvtrack.config import config_from_dict, run_track
 
-__all__ = ["run_batch", "run_one", "watch_parent"]
+__all__ = ["ENGINES", "run_batch", "run_one", "watch_parent"]
+
+#: ``fast``: the fast engine, and the reference for every run it cannot take;
+#: ``reference``: the reference engine for every run.
+ENGINES = ("fast", "reference")
 
 
 def run_one(run_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
-    """One run as a results row. A run that raises is a failed row, never a lost sweep."""
+    """One run as a results row, by the reference engine. A run that raises is a failed
+    row, never a lost sweep."""
     start = time.perf_counter()
     row: dict[str, Any] = {"run_id": run_id, "status": "ok", "error": ""}
     try:
@@ -27,13 +33,88 @@ def run_one(run_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}".splitlines()[0])
     else:
         row.update(summary)
+    row["engine"] = "reference"
     row["wall_time_s"] = time.perf_counter() - start
     row["config"] = json.dumps(config, sort_keys=True, allow_nan=True)
     return row
 
 
-def run_batch(batch: Sequence[tuple[str, Mapping[str, Any]]]) -> list[dict[str, Any]]:
-    return [run_one(run_id, config) for run_id, config in batch]
+def run_batch(
+    batch: Sequence[tuple[str, Mapping[str, Any]]], engine: str = "fast"
+) -> list[dict[str, Any]]:
+    """One results row per ``(run_id, resolved config)``, in order.
+
+    With ``engine`` ``fast`` the runs the fast engine can take are run by it,
+    grouped by mechanism and path; every other run, and every run it leaves, goes to the
+    reference engine. The ``engine`` column says which one gave each row.
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"`engine` must be one of {ENGINES}, but got {engine!r}.")
+    rows: list[dict[str, Any] | None] = [None] * len(batch)
+    if engine != "reference":
+        _run_fast(batch, rows)
+    return [
+        row if row is not None else run_one(run_id, config)
+        for row, (run_id, config) in zip(rows, batch, strict=True)
+    ]
+
+
+def _run_fast(
+    batch: Sequence[tuple[str, Mapping[str, Any]]], rows: list[dict[str, Any] | None]
+) -> None:
+    """Fill in the rows of the runs the fast engine takes; leave the others None."""
+    groups: dict[str, list[int]] = {}
+    for k, (_, config) in enumerate(batch):
+        key = json.dumps([config.get("mechanism"), config.get("path")], sort_keys=True)
+        groups.setdefault(key, []).append(k)
+    for members in groups.values():
+        setup = _fast_setup(batch[members[0]][1])
+        if setup is None:
+            continue
+        arm, path, lam0, mu0, margin, err0 = setup
+        from curvtrack.fast import fast_summaries, settings_row
+
+        # build_run's checks that depend on the settings: the reference reports them.
+        take = [
+            k
+            for k in members
+            if margin > batch[k][1]["tracker"]["boundary_margin"]
+            and not err0 > batch[k][1]["tracker"]["position_error_limit"]
+        ]
+        start = time.perf_counter()
+        found = fast_summaries(
+            arm, path, [settings_row(batch[k][1]["tracker"], lam0, mu0) for k in take]
+        )
+        per_run = (time.perf_counter() - start) / max(len(take), 1)
+        for k, summary in zip(take, found, strict=True):
+            if summary is None:
+                continue
+            run_id, config = batch[k]
+            row: dict[str, Any] = {"run_id": run_id, "status": "ok", "error": ""}
+            row.update(summary.to_dict())
+            row["engine"] = "fast"
+            row["wall_time_s"] = per_run
+            row["config"] = json.dumps(config, sort_keys=True, allow_nan=True)
+            rows[k] = row
+
+
+def _fast_setup(config: Mapping[str, Any]) -> tuple[Any, ...] | None:
+    """Mechanism, path, initial pose, its reach margin and error for the fast engine, or
+    None when it cannot run this mechanism and path (or the reference reports an error)."""
+    from curvtrack.config import build_run
+    from curvtrack.fast import supports
+
+    try:
+        # The tracker's defaults: the settings of each run are checked by the caller.
+        setup = build_run(config_from_dict({**config, "tracker": {}}))
+    except Exception:
+        return None
+    arm, path = setup.mechanism, setup.path
+    if not supports(arm, path):
+        return None
+    cx, cy = arm.position(setup.lam0, setup.mu0)
+    ex, ey = path.point(path.closest(cx, cy))
+    return arm, path, setup.lam0, setup.mu0, arm.reach_margin(cx, cy), math.hypot(cx - ex, cy - ey)
 
 
 def watch_parent(parent: int, interval: float = 0.5) -> None:

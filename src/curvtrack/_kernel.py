@@ -1,0 +1,706 @@
+"""The compiled tracking loop of the fast engine (numba, ``nopython``).
+
+Every function mirrors one in the reference (``tracker.track``, ``paths``, ``rr_speed_ratios``,
+``RRArm``) operation for operation, in the same order, so that the floating-point results
+are the same bits: threshold decisions then cannot differ. ``hypot`` is CPython's
+``math.hypot`` (its correctly rounded ``vector_norm``), not the C library's, which differs
+in the last bit now and then. Python's ``min``, ``max``, ``bisect_right`` and ``x ** 3``
+(``pow``) are spelled out for the same reason.
+
+A path is a tuple ``(kind, fp, hc, hl, sk, sc, tk, tpx, tpy)`` built by
+:func:`curvtrack.fast.encode_path`; a run's settings are one row of floats (``S_*``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+POLYNOMIAL, CIRCLE, LINE, WAYPOINTS = 0, 1, 2, 3
+# fp: the float parameters of a path.
+F_U_START, F_U_END, F_CLOSED, F_SEGMENTS, F_SEAM = 0, 1, 2, 3, 4
+F_A = 5  # the type's own: polynomial sigma; circle cx, cy, r, theta0, dir; line x0, y0, tx, ty
+# A run's settings (angles in radians).
+(
+    S_LIMIT_E,
+    S_LIMIT_T,
+    S_SPEED_RATIO,
+    S_BIG,
+    S_SMALL,
+    S_CURVATURE,
+    S_RATE,
+    S_GAIN,
+    S_MAX_STEPS,
+    S_MU_FIRST,
+    S_KEEP_CURRENT,
+    S_USE_RATE,
+    S_LOOKAHEAD,
+    S_CHORD,
+    S_BOUNDARY,
+    S_LAM0,
+    S_MU0,
+) = range(17)
+N_SETTINGS = 17
+# A run's outcome.
+(
+    R_STATUS,
+    R_STEPS,
+    R_CORR_LAMBDA,
+    R_CORR_MU,
+    R_SWITCHES,
+    R_WORST,
+    R_SUM_SQ,
+    R_COUNT,
+    R_MAX_THETA,
+    R_U_FIRST,
+    R_U_LAST,
+    R_TERMINATION,
+) = range(12)
+N_RESULTS = 12
+OK, INITIAL_POSE, UNHANDLED = 0, 1, 2
+PATH_END, WORKSPACE_BOUNDARY, MAX_STEPS = 0, 1, 2
+
+_jit = njit(cache=True, nogil=True, error_model="numpy")
+#: Small helpers are inlined into their callers in numba's IR: a call that passes the path
+#: tuple costs more than the arithmetic it does.
+_inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+
+# -- numerics as CPython has them ------------------------------------------------------------
+
+
+@_inline
+def _two_prod(a: float, b: float) -> tuple[float, float]:
+    """``a * b`` and its exact rounding error (Dekker)."""
+    z = a * b
+    t = a * 134217729.0
+    ah = t - (t - a)
+    al = a - ah
+    t = b * 134217729.0
+    bh = t - (t - b)
+    bl = b - bh
+    return z, ((ah * bh - z) + ah * bl + al * bh) + al * bl
+
+
+@_inline
+def hypot(a: float, b: float) -> float:
+    """CPython's ``math.hypot`` for two arguments, bit for bit."""
+    x = abs(a)
+    y = abs(b)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    mx = y if y > x else x
+    if mx == 0.0:
+        return mx
+    _, e = math.frexp(mx)
+    tiny = 1.0
+    if e < -1023:  # subnormal: CPython scales by DBL_MIN first
+        tiny = 2.2250738585072014e-308
+        x, y = x / tiny, y / tiny
+        _, e = math.frexp(y if y > x else x)
+    scale = math.ldexp(1.0, -e)
+    csum = 1.0
+    f1 = 0.0
+    f2 = 0.0
+    v = x * scale
+    hi, lo = _two_prod(v, v)
+    s = csum + hi
+    f2 += (csum - s) + hi
+    csum = s
+    f1 += lo
+    v = y * scale
+    hi, lo = _two_prod(v, v)
+    s = csum + hi
+    f2 += (csum - s) + hi
+    csum = s
+    f1 += lo
+    h = math.sqrt(csum - 1.0 + (f1 + f2))
+    hi, lo = _two_prod(-h, h)
+    s = csum + hi
+    f2 += (csum - s) + hi
+    csum = s
+    f1 += lo
+    r = csum - 1.0 + (f1 + f2)
+    h += r / (2.0 * h)
+    return tiny * (h / scale)
+
+
+@_inline
+def _min(a: float, b: float) -> float:
+    return b if b < a else a
+
+
+@_inline
+def _max(a: float, b: float) -> float:
+    return b if b > a else a
+
+
+@_inline
+def _bisect_right(a: np.ndarray, u: float) -> int:
+    lo = 0
+    hi = len(a)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if u < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+# -- paths ----------------------------------------------------------------------------------
+
+
+@_inline
+def _horner(hc: np.ndarray, hl: np.ndarray, j: int, x: float) -> float:
+    acc = 0.0
+    for i in range(hl[j]):
+        acc = acc * x + hc[j, i]
+    return acc
+
+
+@_inline
+def _segment(sk: np.ndarray, u: float) -> int:
+    return min(max(_bisect_right(sk, u) - 1, 0), len(sk) - 2)
+
+
+@_inline
+def derivatives(P, u):  # type: ignore[no-untyped-def]
+    kind, fp, hc, hl, sk, sc = P[0], P[1], P[2], P[3], P[4], P[5]
+    if kind == POLYNOMIAL:
+        s = fp[F_A]
+        x = s * u
+        return (
+            x,
+            _horner(hc, hl, 0, x),
+            s,
+            s * _horner(hc, hl, 1, x),
+            0.0,
+            _horner(hc, hl, 2, x),
+            0.0,
+            s * _horner(hc, hl, 3, x),
+        )
+    if kind == CIRCLE:
+        r, s = fp[F_A + 2], fp[F_A + 4]
+        c, sn = math.cos(fp[F_A + 3] + s * u), math.sin(fp[F_A + 3] + s * u)
+        return (
+            fp[F_A] + r * c,
+            fp[F_A + 1] + r * sn,
+            -s * r * sn,
+            s * r * c,
+            -r * c,
+            -r * sn,
+            s * r * sn,
+            -s * r * c,
+        )
+    if kind == LINE:
+        return (
+            fp[F_A] + fp[F_A + 2] * u,
+            fp[F_A + 1] + fp[F_A + 3] * u,
+            fp[F_A + 2],
+            fp[F_A + 3],
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        )
+    k = _segment(sk, u)
+    s = u - sk[k]
+    a3, a2, a1, a0, b3, b2, b1, b0 = (
+        sc[k, 0],
+        sc[k, 1],
+        sc[k, 2],
+        sc[k, 3],
+        sc[k, 4],
+        sc[k, 5],
+        sc[k, 6],
+        sc[k, 7],
+    )
+    return (
+        ((a3 * s + a2) * s + a1) * s + a0,
+        ((b3 * s + b2) * s + b1) * s + b0,
+        (3.0 * a3 * s + 2.0 * a2) * s + a1,
+        (3.0 * b3 * s + 2.0 * b2) * s + b1,
+        6.0 * a3 * s + 2.0 * a2,
+        6.0 * b3 * s + 2.0 * b2,
+        6.0 * a3,
+        6.0 * b3,
+    )
+
+
+@_inline
+def point(P, u):  # type: ignore[no-untyped-def]
+    kind, fp = P[0], P[1]
+    if kind == POLYNOMIAL:
+        x = fp[F_A] * u
+        return x, _horner(P[2], P[3], 0, x)
+    if kind == CIRCLE:
+        theta = fp[F_A + 3] + fp[F_A + 4] * u
+        return fp[F_A] + fp[F_A + 2] * math.cos(theta), fp[F_A + 1] + fp[F_A + 2] * math.sin(theta)
+    d = derivatives(P, u)
+    return d[0], d[1]
+
+
+@_inline
+def at(P, u):  # type: ignore[no-untyped-def]
+    """``PathPoint`` as a tuple: u, x, y, tx, ty, curvature, curvature rate."""
+    kind, fp = P[0], P[1]
+    if kind == CIRCLE:
+        theta = fp[F_A + 3] + fp[F_A + 4] * u
+        c, sn = math.cos(theta), math.sin(theta)
+        s = fp[F_A + 4]
+        r = fp[F_A + 2]
+        return (u, fp[F_A] + r * c, fp[F_A + 1] + r * sn, -s * sn, s * c, s / r, 0.0)
+    if kind == LINE:
+        x, y = point(P, u)
+        return (u, x, y, fp[F_A + 2], fp[F_A + 3], 0.0, 0.0)
+    x, y, dx, dy, ddx, ddy, d3x, d3y = derivatives(P, u)
+    v2 = dx * dx + dy * dy
+    v = math.sqrt(v2)
+    cross = dx * ddy - dy * ddx
+    kappa = cross / (v2 * v)
+    dkappa_du = (dx * d3y - dy * d3x) / (v2 * v) - 3.0 * cross * (dx * ddx + dy * ddy) / (
+        v2 * v2 * v
+    )
+    return (u, x, y, dx / v, dy / v, kappa, dkappa_du / v)
+
+
+@_inline
+def speed(P, u):  # type: ignore[no-untyped-def]
+    if P[0] == CIRCLE:
+        return P[1][F_A + 2]
+    if P[0] == LINE:
+        return 1.0
+    d = derivatives(P, u)
+    return hypot(d[2], d[3])
+
+
+@_jit
+def _refine(P, x, y, lo, u, hi):  # type: ignore[no-untyped-def]
+    for _ in range(50):
+        px, py, dx, dy, ddx, ddy, _a, _b = derivatives(P, u)
+        ex, ey = px - x, py - y
+        g = ex * dx + ey * dy
+        gp = dx * dx + dy * dy + ex * ddx + ey * ddy
+        if g > 0.0:
+            hi = u
+        else:
+            lo = u
+        step = g / gp if gp > 0.0 else math.inf
+        new = u - step
+        if not lo <= new <= hi:
+            new = 0.5 * (lo + hi)
+        if abs(new - u) <= 1e-13 * (1.0 + abs(u)):
+            return new
+        u = new
+    return u
+
+
+@_jit
+def _search(P, x, y, grid, table):  # type: ignore[no-untyped-def]
+    n = len(grid)
+    px = np.empty(n)
+    py = np.empty(n)
+    dist = np.empty(n)
+    for k in range(n):
+        if table:
+            px[k], py[k] = P[7][k], P[8][k]
+        else:
+            px[k], py[k] = point(P, grid[k])
+        dist[k] = hypot(px[k] - x, py[k] - y)
+    last = n - 1
+    best_k = 0
+    for k in range(1, n):
+        if dist[k] < dist[best_k]:
+            best_k = k
+    best_u, best_d = grid[best_k], dist[best_k]
+    for k in range(n):
+        left, right = max(k - 1, 0), min(k + 1, last)
+        if dist[k] > dist[left] or dist[k] > dist[right]:
+            continue
+        spacing = _max(
+            hypot(px[left] - px[k], py[left] - py[k]), hypot(px[k] - px[right], py[k] - py[right])
+        )
+        if dist[k] - spacing > best_d:
+            continue
+        u = _refine(P, x, y, grid[left], grid[k], grid[right])
+        qx, qy = point(P, u)
+        d = hypot(qx - x, qy - y)
+        if d < best_d:
+            best_u, best_d = u, d
+    return best_u
+
+
+@_jit
+def _descend(P, x, y, inner, edge):  # type: ignore[no-untyped-def]
+    fp = P[1]
+    u_start, u_end = fp[F_U_START], fp[F_U_END]
+    direction = 1.0 if edge > inner else -1.0
+    limit = u_end if direction > 0.0 else u_start
+    step_max = (u_end - u_start) / fp[F_SEGMENTS]
+    step = _min(abs(edge - inner), step_max)
+    a, b = inner, edge
+    bx, by = point(P, b)
+    db = hypot(bx - x, by - y)
+    while True:
+        c = b + direction * step
+        c = _min(c, limit) if direction > 0.0 else _max(c, limit)
+        cx, cy = point(P, c)
+        dc = hypot(cx - x, cy - y)
+        if dc >= db or c == limit:
+            break
+        a, b, db = b, c, dc
+        step = _min(2.0 * step, step_max)
+    if dc < db:
+        return c
+    lo, hi = _min(a, c), _max(a, c)
+    u = _refine(P, x, y, lo, b, hi)
+    px, py = point(P, u)
+    return u if hypot(px - x, py - y) <= db else b
+
+
+@_jit
+def _snap_seam(P, u):  # type: ignore[no-untyped-def]
+    fp = P[1]
+    if fp[F_CLOSED] != 0.0 and (fp[F_U_END] - u) * speed(P, fp[F_U_END]) <= fp[F_SEAM]:
+        return fp[F_U_START]
+    return u
+
+
+@_jit
+def closest_global(P, x, y):  # type: ignore[no-untyped-def]
+    kind, fp = P[0], P[1]
+    u_start, u_end = fp[F_U_START], fp[F_U_END]
+    if kind == LINE:
+        along = (x - fp[F_A]) * fp[F_A + 2] + (y - fp[F_A + 1]) * fp[F_A + 3]
+        return _min(_max(along, u_start), u_end)
+    if kind == CIRCLE:
+        ex, ey = x - fp[F_A], y - fp[F_A + 1]
+        if ex == 0.0 and ey == 0.0:
+            return u_start
+        u = (fp[F_A + 4] * (math.atan2(ey, ex) - fp[F_A + 3])) % (2.0 * math.pi)
+        if u <= u_end:
+            return _snap_seam(P, u)
+        sx, sy = point(P, u_start)
+        fx, fy = point(P, u_end)
+        to_start = (sx - x) ** 2 + (sy - y) ** 2
+        to_end = (fx - x) ** 2 + (fy - y) ** 2
+        return u_start if to_start <= to_end else u_end
+    return _snap_seam(P, _search(P, x, y, P[6], True))
+
+
+@_jit
+def closest_near(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
+    kind, fp = P[0], P[1]
+    u_start, u_end = fp[F_U_START], fp[F_U_END]
+    if kind == LINE:
+        return closest_global(P, x, y)
+    if kind == CIRCLE:
+        hint = _min(_max(u_hint, u_start), u_end)
+        ex, ey = x - fp[F_A], y - fp[F_A + 1]
+        if ex == 0.0 and ey == 0.0:
+            return hint
+        two_pi = 2.0 * math.pi
+        u = fp[F_A + 4] * (math.atan2(ey, ex) - fp[F_A + 3])
+        u += two_pi * round((hint - u) / two_pi)
+        return _min(_max(u, u_start), u_end)
+    hint = _min(_max(u_hint, u_start), u_end)
+    du = _max(window, 1e-6) / speed(P, hint)
+    lo = _max(u_start, hint - du)
+    hi = _min(u_end, hint + du)
+    n = max(8, math.ceil(fp[F_SEGMENTS] * (hi - lo) / (u_end - u_start)))
+    grid = np.empty(n + 1)
+    for k in range(n):
+        grid[k] = lo + (hi - lo) * k / n
+    grid[n] = hi
+    u = _search(P, x, y, grid, False)
+    edge_tol = 1e-9 * (hi - lo)
+    if u - lo <= edge_tol and lo > u_start:
+        return _descend(P, x, y, grid[1], lo)
+    if hi - u <= edge_tol and hi < u_end:
+        return _descend(P, x, y, grid[n - 1], hi)
+    return u
+
+
+# -- the RR arm and its speed ratios ----------------------------------------------------------
+
+
+@_inline
+def _ratio(num: float, den: float) -> float:
+    if den == 0.0:
+        return math.copysign(math.inf, num) if num != 0.0 else math.nan
+    return num / den
+
+
+@_jit
+def speed_ratios(l1, l2, lam, mu, tx, ty, curvature):  # type: ignore[no-untyped-def]
+    """``rr_speed_ratios``: n, n', m, m'."""
+    c1, s1 = math.cos(lam), math.sin(lam)
+    c12, s12 = math.cos(lam + mu), math.sin(lam + mu)
+    vx, vy = l2 * c12, l2 * s12
+    x_c = vx * s1 - vy * c1
+    y_c = vx * c1 + vy * s1
+    t_x = tx * s1 - ty * c1
+    t_y = tx * c1 + ty * s1
+    y_p = _ratio(x_c * t_x, t_y) + y_c
+    n = _ratio(-(l1 + y_p), y_p)
+    m = _ratio(-y_p, l1 + y_p)
+    rx, ry = x_c, y_c - y_p
+    r = hypot(rx, ry)
+    if r == 0.0 or rx == 0.0 or not math.isfinite(y_p):
+        return n, math.nan, m, math.nan
+    ux, uy = rx / r, ry / r
+    pj_y = -y_p * (l1 + y_p) / l1
+    sgn_omega = -1.0 if y_p > 0.0 else 1.0
+    along = sgn_omega * (-uy * t_x + ux * t_y)
+    kappa = curvature if along >= 0.0 else -curvature
+    d_dot_u = r - kappa * r * r * sgn_omega
+    pj_x = (d_dot_u - pj_y * uy) / ux
+    n_prime = _ratio(-l1 * l1 * pj_x, math.pow(y_p, 3.0))
+    m_prime = _ratio(-l1 * l1 * pj_x, math.pow(l1 + y_p, 3.0))
+    return n, n_prime, m, m_prime
+
+
+@_inline
+def _position(l1, l2, lam, mu):  # type: ignore[no-untyped-def]
+    a = lam + mu
+    return l1 * math.cos(lam) + l2 * math.cos(a), l1 * math.sin(lam) + l2 * math.sin(a)
+
+
+@_inline
+def _partials(l1, l2, lam, mu):  # type: ignore[no-untyped-def]
+    """``C_lam`` and ``C_mu`` (the first four of ``RRArm.partials``)."""
+    c1, s1 = math.cos(lam), math.sin(lam)
+    a = lam + mu
+    c12, s12 = l2 * math.cos(a), l2 * math.sin(a)
+    x, y = l1 * c1 + c12, l1 * s1 + s12
+    return -y, x, -s12, c12
+
+
+@_inline
+def _reach_margin(l1, l2, x, y):  # type: ignore[no-untyped-def]
+    r = hypot(x, y)
+    return _min((l1 + l2) - r, r - abs(l1 - l2))
+
+
+@_inline
+def _branch(mu: float) -> int:
+    s = math.sin(mu)
+    return 1 if s > 0.0 else (-1 if s < 0.0 else 0)
+
+
+@_inline
+def _abs_or_inf(value: float) -> float:
+    return abs(value) if math.isfinite(value) else math.inf
+
+
+# -- the tracking loop --------------------------------------------------------------------------
+
+
+@_jit
+def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
+    """One run of ``tracker.track``: its summary figures into ``out``; the per-step
+    position error, tangential error, correction flag and driving variable into ``trace``
+    when it has rows for them."""
+    fp = P[1]
+    u_start, u_end = fp[F_U_START], fp[F_U_END]
+    limit_e = st[S_LIMIT_E]
+    limit_t = st[S_LIMIT_T]
+    big, small = st[S_BIG], st[S_SMALL]
+    use_rate = st[S_USE_RATE] != 0.0
+    keep_current = st[S_KEEP_CURRENT] != 0.0
+    chord = st[S_CHORD] != 0.0
+    max_steps = int(st[S_MAX_STEPS])
+    gain = st[S_GAIN]
+    lookahead = st[S_LOOKAHEAD]
+    u_end_tol = 1e-9 * _max(1.0, abs(u_end))
+    record = trace.shape[0]
+
+    lam, mu = st[S_LAM0], st[S_MU0]
+    cx, cy = _position(l1, l2, lam, mu)
+    u = closest_global(P, cx, cy)
+    e = at(P, u)
+    err = hypot(cx - e[1], cy - e[2])
+    if err > limit_e:
+        out[R_STATUS] = INITIAL_POSE
+        return
+    branch0 = _branch(mu)
+
+    driving = 1 if st[S_MU_FIRST] != 0.0 else 0  # 0: lambda, 1: mu
+    corr = np.zeros(2)
+    switches = 0
+    count = 0
+    worst = 0.0
+    sum_sq = 0.0
+    max_theta = 0.0
+    u_first = u
+    last_step = 0
+
+    base_d = base_o = 0.0
+    r1 = r2 = 0.0
+    n = n_p = m = m_p = math.nan
+    sign = 1.0
+    h = 0.0
+    vx, vy = e[3], e[4]
+    theta = 0.0
+    step = 0
+    correction = True
+    first = True
+    termination = MAX_STEPS
+    prev_x, prev_y = cx, cy
+
+    while True:
+        if correction:
+            if first:
+                tcx, tcy = e[3], e[4]
+            else:
+                ox, oy = cx - e[1], cy - e[2]
+                side = 1.0 if (-e[4] * ox + e[3] * oy) >= 0.0 else -1.0
+                approaching = vx * ox + vy * oy < 0.0
+                if not approaching:
+                    angle = -side * gain * abs(theta)
+                    c, s = math.cos(angle), math.sin(angle)
+                    tcx, tcy = c * e[3] - s * e[4], s * e[3] + c * e[4]
+                elif abs(theta) > limit_t:
+                    angle = gain * theta
+                    c, s = math.cos(angle), math.sin(angle)
+                    tcx, tcy = c * e[3] - s * e[4], s * e[3] + c * e[4]
+                elif keep_current:
+                    tcx, tcy = vx, vy
+                else:
+                    tcx, tcy = e[3], e[4]
+            n, n_p, m, m_p = speed_ratios(l1, l2, lam, mu, tcx, tcy, e[5])
+            own = _abs_or_inf(n_p if driving == 0 else m_p)
+            other = _abs_or_inf(m_p if driving == 0 else n_p)
+            if own > st[S_SPEED_RATIO] and other < own:
+                driving = 1 - driving
+                switches += 0 if first else 1
+            if driving == 0:
+                base_d, base_o, r1, r2 = lam, mu, n, n_p
+            else:
+                base_d, base_o, r1, r2 = mu, lam, m, m_p
+            p0, p1, p2, p3 = _partials(l1, l2, lam, mu)
+            if driving == 0:
+                dx, dy = p0 + r1 * p2, p1 + r1 * p3
+            else:
+                dx, dy = p2 + r1 * p0, p3 + r1 * p1
+            sign = 1.0 if dx * tcx + dy * tcy >= 0.0 else -1.0
+            h = 0.0
+            corr[driving] += 1
+            first = False
+
+        # log.append
+        if count < record:
+            trace[count, 0] = err
+            trace[count, 1] = theta
+            trace[count, 2] = 1.0 if correction else 0.0
+            trace[count, 3] = driving
+        count += 1
+        if err > worst or count == 1:
+            worst = err
+        sum_sq += err * err
+        if abs(theta) > max_theta or count == 1:
+            max_theta = abs(theta)
+        last_step = step
+        u_last = u
+
+        if u >= u_end - u_end_tol:
+            termination = PATH_END
+            break
+        if step >= max_steps:
+            termination = MAX_STEPS
+            break
+
+        kappa, rate = e[5], e[6]
+        if lookahead > 0.0:
+            ahead = at(P, _min(u_end, u + lookahead / speed(P, u)))
+            kappa = _max(abs(kappa), abs(ahead[5]))
+            rate = _max(abs(rate), abs(ahead[6]))
+        coarse = abs(kappa) <= st[S_CURVATURE] and (not use_rate or abs(rate) <= st[S_RATE])
+        increment = sign * (big if coarse else small)
+        h += increment
+        d_new = base_d + h
+        o_new = base_o + (r1 + 0.5 * r2 * h) * h
+        if driving == 0:
+            new_lam, new_mu = d_new, o_new
+        else:
+            new_lam, new_mu = o_new, d_new
+        if _branch(new_mu) != branch0:
+            termination = WORKSPACE_BOUNDARY
+            break
+        lam, mu = new_lam, new_mu
+        step += 1
+        prev_x, prev_y = cx, cy
+        cx, cy = _position(l1, l2, lam, mu)
+
+        mx, my = cx - prev_x, cy - prev_y
+        moved = hypot(mx, my)
+        ahead_u = u + (mx * e[3] + my * e[4]) / speed(P, u)
+        hint = _min(_max(ahead_u, u_start), u_end)
+        u = closest_near(P, cx, cy, hint, 0.25 * (moved + err) + 1.0)
+        e = at(P, u)
+        err = hypot(cx - e[1], cy - e[2])
+        if chord:
+            vx, vy = cx - prev_x, cy - prev_y
+        else:
+            p0, p1, p2, p3 = _partials(l1, l2, lam, mu)
+            slope = r1 + r2 * h
+            if driving == 0:
+                vx, vy = p0 + slope * p2, p1 + slope * p3
+            else:
+                vx, vy = p2 + slope * p0, p3 + slope * p1
+            vx, vy = sign * vx, sign * vy
+        norm = hypot(vx, vy)
+        if norm == 0.0:  # the reference raises ZeroDivisionError: leave the run to it
+            out[R_STATUS] = UNHANDLED
+            return
+        vx, vy = vx / norm, vy / norm
+        theta = math.atan2(e[3] * vy - e[4] * vx, e[3] * vx + e[4] * vy)
+        if (
+            _reach_margin(l1, l2, cx, cy) <= st[S_BOUNDARY]
+            or _reach_margin(l1, l2, e[1], e[2]) < 0.0
+        ):
+            if count < record:
+                trace[count, 0] = err
+                trace[count, 1] = theta
+                trace[count, 2] = 0.0
+                trace[count, 3] = driving
+            count += 1
+            if err > worst:
+                worst = err
+            sum_sq += err * err
+            if abs(theta) > max_theta:
+                max_theta = abs(theta)
+            last_step = step
+            u_last = u
+            termination = WORKSPACE_BOUNDARY
+            break
+        correction = err > limit_e or abs(theta) > limit_t
+
+    out[R_STATUS] = OK
+    out[R_STEPS] = last_step
+    out[R_CORR_LAMBDA] = corr[0]
+    out[R_CORR_MU] = corr[1]
+    out[R_SWITCHES] = switches
+    out[R_WORST] = worst
+    out[R_SUM_SQ] = sum_sq
+    out[R_COUNT] = count
+    out[R_MAX_THETA] = max_theta
+    out[R_U_FIRST] = u_first
+    out[R_U_LAST] = u_last
+    out[R_TERMINATION] = termination
+
+
+@_jit
+def track_many(P, l1, l2, settings, out, trace):  # type: ignore[no-untyped-def]
+    """:func:`track_one` for every row of ``settings``; a run that raises is marked
+    ``UNHANDLED`` (for the reference engine to redo), and the others go on."""
+    for i in range(settings.shape[0]):
+        try:
+            track_one(P, l1, l2, settings[i], out[i], trace)
+        except Exception:
+            out[i, R_STATUS] = UNHANDLED

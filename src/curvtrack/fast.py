@@ -1,0 +1,219 @@
+"""The fast engine: the tracking loop compiled with numba, for sweeps and tuning.
+
+It runs the same algorithm as :func:`curvtrack.tracker.track`, the reference, operation for
+operation (see :mod:`curvtrack._kernel`), and returns the same summary; it keeps no
+per-step log. It handles the RR arm on the four path types of :mod:`curvtrack.paths`. A
+run it cannot handle (another mechanism or path class, an initial pose the reference
+rejects, a step the reference would fail on) is reported as such, never guessed: callers
+then run the reference engine, which gives the result or the error.
+
+The first call in a process loads the compiled code from numba's on-disk cache, or
+compiles it (some seconds) when there is none.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+from curvtrack.mechanisms.rr import RRArm
+from curvtrack.paths import CirclePath, LinePath, PolynomialPath, WaypointsPath
+from curvtrack.results import TrackSummary, build_summary
+from curvtrack.settings import TrackerSettings
+from curvtrack.tracker import Termination, reachable_length
+
+if TYPE_CHECKING:
+    from curvtrack.mechanisms.base import Mechanism
+    from curvtrack.paths.base import DesiredPath
+
+__all__ = [
+    "FastPath",
+    "encode_path",
+    "fast_summaries",
+    "settings_row",
+    "supports",
+    "trace",
+]
+
+_TERMINATIONS = (Termination.PATH_END, Termination.WORKSPACE_BOUNDARY, Termination.MAX_STEPS)
+
+
+class FastPath(NamedTuple):
+    """A path as the compiled loop reads it (see :mod:`curvtrack._kernel`)."""
+
+    kind: int
+    fp: np.ndarray
+    hc: np.ndarray
+    hl: np.ndarray
+    sk: np.ndarray
+    sc: np.ndarray
+    tk: np.ndarray
+    tpx: np.ndarray
+    tpy: np.ndarray
+
+
+def supports(mechanism: Mechanism, path: DesiredPath) -> bool:
+    """Whether the fast engine runs this mechanism on this path (exact classes only: a
+    subclass may change what a method computes)."""
+    return type(mechanism) is RRArm and type(path) in (
+        PolynomialPath,
+        CirclePath,
+        LinePath,
+        WaypointsPath,
+    )
+
+
+def encode_path(path: DesiredPath) -> FastPath:
+    """The arrays of a path; kept in the path's memo, since a path does not change."""
+    if "fast_path" not in path.memo:
+        path.memo["fast_path"] = _encode(path)
+    found: FastPath = path.memo["fast_path"]
+    return found
+
+
+def _encode(path: DesiredPath) -> FastPath:
+    from curvtrack import _kernel as k
+
+    empty1 = np.zeros(2)
+    empty2 = np.zeros((1, 8))
+    hc = np.zeros((4, 1))
+    hl = np.zeros(4, dtype=np.int64)
+    sk, sc = empty1, empty2
+    if isinstance(path, PolynomialPath):
+        kind, own = k.POLYNOMIAL, [path.sigma]
+        width = max(len(h) for h in path._horner)
+        hc = np.zeros((4, width))
+        for j, h in enumerate(path._horner):
+            hc[j, : len(h)] = h
+            hl[j] = len(h)
+    elif isinstance(path, CirclePath):
+        kind = k.CIRCLE
+        own = [path._cx, path._cy, path.radius, path._theta0, path._dir]
+    elif isinstance(path, LinePath):
+        kind, own = k.LINE, [path._x0, path._y0, path._tx, path._ty]
+    elif isinstance(path, WaypointsPath):
+        kind, own = k.WAYPOINTS, []
+        sk = np.array(path._spline_knots)
+        sc = np.array(path._coefficients, dtype=float).reshape(-1, 8)
+    else:  # pragma: no cover - supports() is asked first
+        raise TypeError(f"the fast engine cannot run a {type(path).__name__}")
+    fp = np.array(
+        [
+            path.u_start,
+            path.u_end,
+            1.0 if path.closed else 0.0,
+            float(path.table_segments),
+            path.seam_tolerance,
+            *own,
+        ]
+    )
+    if kind in (k.POLYNOMIAL, k.WAYPOINTS):
+        knots = path._table()[0]
+        points = path._table_points()
+        tk = np.array(knots)
+        tpx = np.array([p[0] for p in points])
+        tpy = np.array([p[1] for p in points])
+    else:
+        tk = tpx = tpy = empty1
+    return FastPath(kind, fp, hc, hl, sk, sc, tk, tpx, tpy)
+
+
+def settings_row(
+    settings: TrackerSettings | Mapping[str, Any], lam0: float, mu0: float
+) -> list[float]:
+    """A run's settings and initial pose (radians) as the compiled loop reads them.
+
+    ``settings`` is a :class:`TrackerSettings` or the tracker section of a resolved config.
+    """
+    get: Callable[[str], Any] = (
+        settings.__getitem__ if isinstance(settings, Mapping) else settings.__getattribute__
+    )
+    return [
+        float(get("position_error_limit")),
+        math.radians(get("tangential_error_limit_deg")),
+        float(get("speed_ratio_limit")),
+        math.radians(get("increment_large_deg")),
+        math.radians(get("increment_small_deg")),
+        float(get("curvature_limit")),
+        float(get("curvature_rate_limit")),
+        float(get("theta_gain")),
+        float(get("max_steps")),
+        1.0 if str(get("initial_driving")) == "mu" else 0.0,
+        1.0 if str(get("approach_tangent")) == "current" else 0.0,
+        1.0 if str(get("step_rule_measure")) == "geometric" else 0.0,
+        float(get("step_rule_lookahead")),
+        1.0 if str(get("tangent_estimate")) == "chord" else 0.0,
+        float(get("boundary_margin")),
+        lam0,
+        mu0,
+    ]
+
+
+def _run(
+    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]], trace_rows: int
+) -> tuple[np.ndarray, np.ndarray]:
+    from curvtrack import _kernel as k
+
+    settings = np.array(rows, dtype=float).reshape(-1, k.N_SETTINGS)
+    out = np.zeros((len(settings), k.N_RESULTS))
+    trace_out = np.zeros((trace_rows, 4))
+    k.track_many(encode_path(path), float(arm.l1), float(arm.l2), settings, out, trace_out)
+    return out, trace_out
+
+
+def fast_summaries(
+    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]]
+) -> list[TrackSummary | None]:
+    """The summary of each run (a :func:`settings_row`), or None for a run the fast engine
+    left to the reference."""
+    out, _ = _run(arm, path, rows, 0)
+    return _summaries(arm, path, rows, out)
+
+
+def _summaries(
+    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]], out: np.ndarray
+) -> list[TrackSummary | None]:
+    from curvtrack import _kernel as k
+
+    reach = reachable_length(path, arm)
+    found: list[TrackSummary | None] = []
+    for row, r in zip(rows, out.tolist(), strict=True):
+        if r[k.R_STATUS] != k.OK:
+            found.append(None)
+            continue
+        found.append(
+            build_summary(
+                path=path,
+                position_error_limit=row[k.S_LIMIT_E],
+                reachable_length=reach,
+                steps=int(r[k.R_STEPS]),
+                corrections_lambda=int(r[k.R_CORR_LAMBDA]),
+                corrections_mu=int(r[k.R_CORR_MU]),
+                switches=int(r[k.R_SWITCHES]),
+                max_position_error=r[k.R_WORST],
+                sum_sq_position_error=r[k.R_SUM_SQ],
+                logged=int(r[k.R_COUNT]),
+                max_abs_tangential_error=r[k.R_MAX_THETA],
+                u_first=r[k.R_U_FIRST],
+                u_last=r[k.R_U_LAST],
+                termination=str(_TERMINATIONS[int(r[k.R_TERMINATION])]),
+            )
+        )
+    return found
+
+
+def trace(
+    arm: RRArm, path: DesiredPath, settings: TrackerSettings, lam0: float, mu0: float
+) -> tuple[TrackSummary | None, np.ndarray]:
+    """One run with its per-step position error, tangential error (rad), correction flag
+    and driving variable (0 lambda, 1 mu), one row per entry of the reference's log; for
+    checking the engine against the reference."""
+    from curvtrack import _kernel as k
+
+    rows = [settings_row(settings, lam0, mu0)]
+    out, steps = _run(arm, path, rows, settings.max_steps + 2)
+    (summary,) = _summaries(arm, path, rows, out)
+    return summary, steps[: int(out[0, k.R_COUNT])]

@@ -1,0 +1,120 @@
+"""The fast engine against the reference: the same runs, step for step, on every path type."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import random
+
+import numpy as np
+import pytest
+
+from curvtrack import fast
+from curvtrack.mechanisms import RRArm
+from curvtrack.paths import CirclePath, LinePath, PolynomialPath, WaypointsPath
+from curvtrack.paths.base import DesiredPath
+from curvtrack.settings import TrackerSettings
+from curvtrack.tracker import InitialPoseError, track
+
+ARM = RRArm(l1=500.0, l2=500.0)
+PAPER_X_START = 500.0 * (math.cos(math.radians(-10.0)) + math.cos(math.radians(10.0)))
+PATHS: dict[str, DesiredPath] = {
+    "polynomial": PolynomialPath((946.4, -1.0e-3, 1.0e-5, -1.0e-6), PAPER_X_START, -300.0),
+    "circle_arc": CirclePath((300.0, 400.0), 250.0, -90.0, 220.0),
+    "circle_loop": CirclePath((350.0, 350.0), 200.0, 0.0, 360.0),
+    "circle_clockwise": CirclePath((-200.0, 500.0), 300.0, 0.0, -270.0),
+    "line": LinePath((900.0, -200.0), (-300.0, 700.0)),
+    "waypoints": WaypointsPath(
+        [
+            (900.0, 0.0),
+            (700.0, 300.0),
+            (500.0, 250.0),
+            (300.0, 500.0),
+            (100.0, 450.0),
+            (-200.0, 600.0),
+        ]
+    ),
+    "waypoints_loop": WaypointsPath(
+        [(600.0, 0.0), (800.0, 300.0), (500.0, 600.0), (200.0, 300.0), (400.0, 100.0), (600.0, 0.0)]
+    ),
+}
+RUNS_PER_PATH = 150  # 7 paths: 1050 random settings
+
+
+def _random_settings(rng: random.Random) -> TrackerSettings:
+    small = rng.uniform(0.1, 1.5)
+    return TrackerSettings(
+        position_error_limit=rng.uniform(1.0, 20.0),
+        tangential_error_limit_deg=rng.uniform(1.0, 15.0),
+        speed_ratio_limit=math.exp(rng.uniform(math.log(2.0), math.log(200.0))),
+        increment_large_deg=small + rng.uniform(0.0, 3.0),
+        increment_small_deg=small,
+        curvature_limit=math.exp(rng.uniform(math.log(1e-4), math.log(1e-2))),
+        curvature_rate_limit=math.exp(rng.uniform(math.log(1e-6), math.log(1e-2))),
+        theta_gain=rng.uniform(0.1, 1.0),
+        max_steps=rng.choice([30, 200, 5000]),
+        initial_driving=rng.choice(["lambda", "mu"]),
+        approach_tangent=rng.choice(["current", "desired"]),
+        step_rule_measure=rng.choice(["geometric", "curvature_only"]),
+        step_rule_lookahead=rng.choice([0.0, 0.0, rng.uniform(1.0, 100.0)]),
+        tangent_estimate=rng.choice(["taylor", "chord"]),
+        boundary_margin=rng.choice([0.1, 0.0, rng.uniform(0.0, 20.0)]),
+    )
+
+
+def _start(path: DesiredPath, rng: random.Random) -> tuple[float, float]:
+    """A pose on the path's start (either elbow), sometimes nudged off it."""
+    lam, mu = ARM.inverse(*path.start, rng.choice([1, -1]))
+    return lam + rng.uniform(-0.01, 0.01) * rng.choice([0, 1]), mu
+
+
+@pytest.mark.parametrize("name", list(PATHS))
+def test_fast_engine_gives_the_reference_runs(name: str) -> None:
+    path = PATHS[name]
+    rng = random.Random(f"fast-{name}")
+    compared = 0
+    for _ in range(RUNS_PER_PATH):
+        settings = _random_settings(rng)
+        lam0, mu0 = _start(path, rng)
+        summary, steps = fast.trace(ARM, path, settings, lam0, mu0)
+        try:
+            ref = track(ARM, path, settings, lam0, mu0)
+        except InitialPoseError:
+            assert summary is None  # left to the reference, which raises
+            continue
+        assert summary is not None, settings
+        log = ref.log
+        assert len(steps) == len(log.position_error)
+        assert summary.steps == ref.summary.steps
+        assert summary.termination == ref.summary.termination
+        assert summary.switches == log.switches
+        assert summary.corrections_lambda == log.corrections_lambda
+        assert summary.corrections_mu == log.corrections_mu
+        assert steps[:, 2].astype(bool).tolist() == log.correction
+        assert steps[:, 3].astype(int).tolist() == [0 if d == "lambda" else 1 for d in log.driving]
+        np.testing.assert_allclose(steps[:, 0], log.position_error, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(steps[:, 1], log.tangential_error, rtol=0, atol=1e-12)
+        for key, value in dataclasses.asdict(ref.summary).items():
+            if isinstance(value, float):
+                assert getattr(summary, key) == pytest.approx(value, rel=0, abs=1e-9), key
+        compared += 1
+    assert compared >= 0.8 * RUNS_PER_PATH
+
+
+def test_the_kernels_hypot_is_pythons() -> None:
+    from curvtrack import _kernel
+
+    rng = np.random.default_rng(3)
+    scales = [1e-310, 1e-3, 1.0, 1e3, 1e300]
+    xs = rng.normal(size=4000) * rng.choice(scales, 4000)
+    ys = rng.normal(size=4000) * rng.choice([*scales, 0.0], 4000)
+    for x, y in zip(xs.tolist(), ys.tolist(), strict=True):
+        assert _kernel.hypot(x, y) == math.hypot(x, y), (x, y)
+
+
+def test_unsupported_mechanisms_and_paths_are_left_to_the_reference() -> None:
+    class MyLine(LinePath):
+        pass
+
+    assert fast.supports(ARM, PATHS["line"])
+    assert not fast.supports(ARM, MyLine((0.0, 500.0), (500.0, 500.0)))

@@ -119,6 +119,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.set_defaults(handler=_cmd_compare)
 
+    bench = commands.add_parser(
+        "bench",
+        help="measure the speed of one run, of sweeps and of a shell loop of track",
+        description="Time one run of the paper's example with each engine, sweeps on all "
+        "cores, a shell loop of `curvtrack track`, and how the cost grows with the number "
+        "of runs and the path length; print the figures and write them as JSON.",
+    )
+    bench.add_argument(
+        "--quick", action="store_true", help="smaller samples (seconds, not minutes)"
+    )
+    bench.add_argument("--out", metavar="FILE", type=Path, help="write the figures as JSON")
+    bench.set_defaults(handler=_cmd_bench)
+
     tune = commands.add_parser(
         "tune",
         help="tune the settings of a study's `tune` section with Optuna",
@@ -288,6 +301,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print("figures: " + ", ".join(p.name for p in written))
     print(f"results: {outcome.out / 'results.parquet'}")
     return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from curvtrack.bench import main_bench
+
+    return main_bench(args.quick, args.out)
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:

@@ -10,7 +10,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from curvtrack.paths.base import DesiredPath
 
@@ -45,6 +44,8 @@ class WaypointsPath(DesiredPath):
                 _segment((0.0, 0.0, (x1 - x0) / knots[1], x0), (0.0, 0.0, (y1 - y0) / knots[1], y0))
             ]
         else:
+            from scipy.interpolate import CubicSpline  # only where a spline is built
+
             spline = CubicSpline(
                 np.array(knots), np.array(pts), bc_type="periodic" if closed else "natural"
             )

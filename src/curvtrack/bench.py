@@ -1,0 +1,187 @@
+"""``curvtrack bench``: how fast one run, a sweep and a shell loop of ``track`` are.
+
+Every figure is measured on this machine when the command runs; ``--quick`` measures
+smaller samples (for CI) and says where it extrapolates.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["run_bench"]
+
+
+def _median_time(fn: Any, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def _shape(values: list[float], tolerance: float = 0.2) -> str:
+    lo, hi = min(values), max(values)
+    return "flat" if hi <= (1.0 + tolerance) * lo else "not flat"
+
+
+def _sweep_rate(base: Path, path_file: Path | None, runs: int, folder: Path) -> float:
+    from curvtrack.sweep.engine import run_study
+    from curvtrack.sweep.study import study_from_dict
+
+    data: dict[str, Any] = {
+        "name": f"bench-{runs}",
+        "base": str(base),
+        "design": {"type": "random", "samples": runs, "seed": 1},
+        "parameters": {
+            "tracker.position_error_limit": {"low": 3.0, "high": 15.0},
+            "tracker.increment_large_deg": {"low": 1.0, "high": 3.0},
+            "tracker.theta_gain": {"low": 0.2, "high": 0.9},
+        },
+    }
+    if path_file is not None:
+        data["paths"] = [str(path_file)]
+    start = time.perf_counter()
+    study = study_from_dict(data, source=folder / "study.yaml")
+    run_study(study, out=folder / f"out-{runs}-{path_file is None}", progress=False)
+    return runs / (time.perf_counter() - start)
+
+
+def run_bench(quick: bool = False) -> dict[str, Any]:
+    """Measure everything; return the figures (see the README's Speed section)."""
+    from curvtrack import fast
+    from curvtrack.config import build_run, load_track_config
+    from curvtrack.mechanisms import RRArm
+    from curvtrack.paths import LinePath
+    from curvtrack.settings import TrackerSettings
+    from curvtrack.tracker import track
+
+    repo = Path(__file__).resolve().parents[2]
+    configs = repo / "configs"
+    base = configs / "paper_table1.yaml"
+    setup = build_run(load_track_config(base))
+    arm, path, st = setup.mechanism, setup.path, setup.settings
+    assert isinstance(arm, RRArm)
+    result: dict[str, Any] = {"cpu_count": os.cpu_count(), "quick": quick}
+
+    def reference() -> None:
+        track(arm, path, st, setup.lam0, setup.mu0)
+
+    row = fast.settings_row(st, setup.lam0, setup.mu0)
+    fast.fast_summaries(arm, path, [row])  # load or compile the kernel
+    result["one_run_ms"] = {
+        "reference": 1e3 * _median_time(reference, 50),
+        "fast": 1e3 * _median_time(lambda: fast.fast_summaries(arm, path, [row]), 50),
+    }
+
+    sizes = [500, 2000, 5000] if quick else [1000, 10000, 100000]
+    big = 2000 if quick else 20000
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        result["sweep_runs_per_s"] = {
+            "runs": big,
+            "paper": _sweep_rate(base, None, big, folder),
+            "waypoints": _sweep_rate(base, configs / "paths" / "sine.yaml", big, folder),
+        }
+        rates = [_sweep_rate(base, None, n, folder) for n in sizes]
+        result["scaling_runs"] = {
+            "runs": sizes,
+            "runs_per_s": rates,
+            "shape": _shape(rates),
+        }
+        peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        peak_children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        result["peak_memory_mb"] = {
+            "runs": sizes[-1],
+            "parent": peak_self / 1024,
+            "largest_worker": peak_children / 1024,
+        }
+
+        processes = 3 if quick else 20
+        start = time.perf_counter()
+        command = [sys.executable, "-m", "curvtrack", "track", str(base), "--no-plot"]
+        for _ in range(processes):
+            subprocess.run(
+                [*command, "--out", str(folder / "one")], check=True, capture_output=True
+            )
+        per_process = (time.perf_counter() - start) / processes
+        loop = 1000 * per_process
+        sweep = 1000 / result["sweep_runs_per_s"]["paper"]
+        result["shell_loop_1000"] = {
+            "processes_timed": processes,
+            "extrapolated": True,
+            "seconds": loop,
+            "sweep_seconds": sweep,
+            "ratio": loop / sweep,
+        }
+
+    per_length = []
+    for scale in (1, 4, 16):
+        half = 50.0 * scale
+        line = LinePath((-half, 300.0), (half, 300.0))
+        lam0, mu0 = arm.inverse(*line.start, 1)
+        settings = TrackerSettings(increment_large_deg=0.5, increment_small_deg=0.25)
+        rows = [fast.settings_row(settings, lam0, mu0)] * 200
+        fast.fast_summaries(arm, line, rows[:1])
+        per_length.append(
+            _median_time(lambda r=rows, p=line: fast.fast_summaries(arm, p, r), 5) / 200
+        )
+    ratios = [t / per_length[0] for t in per_length]
+    result["path_length_scaling"] = {
+        "lengths": [1, 4, 16],
+        "seconds_per_run": per_length,
+        "relative": ratios,
+        "shape": "at most linear" if ratios[-1] <= 16 * 1.2 else "faster than linear",
+    }
+    return result
+
+
+def format_bench(result: dict[str, Any]) -> str:
+    one = result["one_run_ms"]
+    sw = result["sweep_runs_per_s"]
+    sc = result["scaling_runs"]
+    loop = result["shell_loop_1000"]
+    pl = result["path_length_scaling"]
+    mem = result["peak_memory_mb"]
+    lines = [
+        f"cpu count: {result['cpu_count']}"
+        + ("  (quick mode: smaller samples)" if result["quick"] else ""),
+        f"one run of the paper's example: reference {one['reference']:.3f} ms, "
+        f"fast {one['fast']:.3f} ms",
+        f"sweep of {sw['runs']} random runs, all cores: paper path {sw['paper']:.0f} runs/s, "
+        f"waypoint path {sw['waypoints']:.0f} runs/s",
+        "scaling: "
+        + ", ".join(
+            f"{n} runs {r:.0f} runs/s" for n, r in zip(sc["runs"], sc["runs_per_s"], strict=True)
+        )
+        + f" ({sc['shape']})",
+        f"peak memory of the {mem['runs']}-run sweep: parent {mem['parent']:.0f} MB, "
+        f"largest worker {mem['largest_worker']:.0f} MB",
+        f"1000 runs as a shell loop of `curvtrack track`: {loop['seconds']:.0f} s "
+        f"(extrapolated from {loop['processes_timed']} processes) against "
+        f"{loop['sweep_seconds']:.2f} s "
+        f"as a sweep: {loop['ratio']:.0f}x",
+        "path length 1x, 4x, 16x: "
+        + ", ".join(f"{1e6 * t:.1f} us" for t in pl["seconds_per_run"])
+        + f" per run ({pl['shape']})",
+    ]
+    return "\n".join(lines)
+
+
+def main_bench(quick: bool, out: Path | None) -> int:
+    result = run_bench(quick=quick)
+    print(format_bench(result))
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result, indent=2))
+        print(f"written to {out}")
+    return 0

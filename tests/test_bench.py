@@ -1,0 +1,24 @@
+"""`curvtrack bench --quick` runs and writes its figures as JSON (no time is asserted)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from curvtrack.cli import main
+
+
+def test_bench_quick_writes_every_figure(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["quick"] is True
+    assert result["cpu_count"] >= 1
+    assert set(result["one_run_ms"]) == {"reference", "fast"}
+    assert {"paper", "waypoints", "runs"} <= set(result["sweep_runs_per_s"])
+    assert len(result["scaling_runs"]["runs_per_s"]) == 3
+    assert result["scaling_runs"]["shape"] in ("flat", "not flat")
+    assert result["shell_loop_1000"]["extrapolated"] is True
+    assert result["shell_loop_1000"]["ratio"] > 0
+    assert len(result["path_length_scaling"]["seconds_per_run"]) == 3
+    assert {"parent", "largest_worker", "runs"} <= set(result["peak_memory_mb"])

@@ -7,6 +7,7 @@ smaller samples (for CI) and says where it extrapolates.
 from __future__ import annotations
 
 import json
+import math
 import os
 import resource
 import statistics
@@ -56,18 +57,30 @@ def _sweep_rate(base: Path, path_file: Path | None, runs: int, folder: Path) -> 
     return runs / (time.perf_counter() - start)
 
 
+def _sine_path(folder: Path) -> Path:
+    """The waypoint path of ``configs/paths/sine.yaml``, written where the benchmark runs:
+    30 points of y = 500 + 100 sin(2 pi (x - 100) / 600) mm, x from 100 to 700 mm."""
+    xs = [100.0 + 600.0 * k / 29 for k in range(30)]
+    points = [
+        [round(x, 3), round(500.0 + 100.0 * math.sin(2 * math.pi * (x - 100.0) / 600.0), 3)]
+        for x in xs
+    ]
+    file = folder / "sine.yaml"
+    file.write_text(json.dumps({"type": "waypoints", "name": "sine", "points": points}))
+    return file
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     """Measure everything; return the figures (see the README's Speed section)."""
     from curvtrack import fast
-    from curvtrack.config import build_run, load_track_config
+    from curvtrack.config import build_run, load_track_config, packaged_config
     from curvtrack.mechanisms import RRArm
     from curvtrack.paths import LinePath
     from curvtrack.settings import TrackerSettings
     from curvtrack.tracker import track
 
-    repo = Path(__file__).resolve().parents[2]
-    configs = repo / "configs"
-    base = configs / "paper_table1.yaml"
+    # Only what the installed package carries: the benchmark runs from any folder.
+    base = packaged_config("paper_table1")
     setup = build_run(load_track_config(base))
     arm, path, st = setup.mechanism, setup.path, setup.settings
     assert isinstance(arm, RRArm)
@@ -90,7 +103,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         result["sweep_runs_per_s"] = {
             "runs": big,
             "paper": _sweep_rate(base, None, big, folder),
-            "waypoints": _sweep_rate(base, configs / "paths" / "sine.yaml", big, folder),
+            "waypoints": _sweep_rate(base, _sine_path(folder), big, folder),
         }
         rates = [_sweep_rate(base, None, n, folder) for n in sizes]
         result["scaling_runs"] = {

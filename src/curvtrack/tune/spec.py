@@ -25,22 +25,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from curvtrack.sweep.designs import StudyError
+from curvtrack.sweep.study import METRICS
 
 __all__ = ["Aggregate", "Constraint", "Objective", "SamplerSpec", "TuneSpec", "parse_tune"]
 
-#: Metrics of a track run that tuning can optimise or constrain.
-NUMERIC_METRICS = (
-    "steps",
-    "corrections",
-    "corrections_lambda",
-    "corrections_mu",
-    "switches",
-    "max_position_error",
-    "overshoot_pct",
-    "rms_position_error",
-    "max_tangential_error_deg",
-    "coverage",
-)
+#: Metrics of a track run that tuning can optimise or constrain: the numeric ones.
+NUMERIC_METRICS = tuple(m for m in METRICS if m != "termination")
 SAMPLERS = ("tpe", "nsga2", "gp", "cmaes", "random", "qmc")
 #: Samplers that optimise one objective only.
 SINGLE_OBJECTIVE_SAMPLERS = ("cmaes",)

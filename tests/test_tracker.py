@@ -215,3 +215,13 @@ def test_every_open_choice_runs(paper_arm: RRArm, paper_path: PolynomialPath) ->
         s = track(paper_arm, paper_path, TrackerSettings(**change), LAM0, MU0).summary
         assert s.coverage > 0.99, change
         assert s.to_dict() != base.to_dict() or change == {"initial_driving": "mu"}, change
+
+
+def test_top_level_names_are_the_modules_own() -> None:
+    import curvtrack
+
+    assert curvtrack.track is track
+    assert curvtrack.TrackerSettings is TrackerSettings
+    assert curvtrack.RRArm is RRArm
+    with pytest.raises(AttributeError, match="no attribute 'trak'"):
+        _ = curvtrack.trak  # type: ignore[attr-defined]

@@ -70,7 +70,11 @@ def test_grid_gives_one_row_per_setting_and_path(grid_study: Path, tmp_path: Pat
     assert manifest["numpy"]
 
 
-def test_serial_and_parallel_tables_are_identical(grid_study: Path, tmp_path: Path) -> None:
+def test_serial_and_parallel_tables_are_identical(
+    grid_study: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A study this small would run in process; make it take the pool.
+    monkeypatch.setenv("CURVTRACK_POOL_STARTUP_S", "0")
     serial = run(grid_study, workers=1, out=tmp_path / "serial", progress=False)
     parallel = run(grid_study, workers=2, out=tmp_path / "parallel", progress=False)
     pd.testing.assert_frame_equal(serial.drop(columns=TIMING), parallel.drop(columns=TIMING))

@@ -189,7 +189,8 @@ def _ids(files: list[Path]) -> list[str]:
 
 
 def _start(study: Path, out: Path) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # CURVTRACK_POOL_STARTUP_S=0: a worker pool, as a large study would use, even for this one.
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "CURVTRACK_POOL_STARTUP_S": "0"}
     return subprocess.Popen(
         [sys.executable, "-m", "curvtrack", "sweep", str(study), "--out", str(out), "--no-plot"],
         stdout=subprocess.DEVNULL,

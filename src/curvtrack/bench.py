@@ -35,8 +35,14 @@ def _shape(values: list[float], tolerance: float = 0.2) -> str:
     return "flat" if hi <= (1.0 + tolerance) * lo else "not flat"
 
 
-def _sweep_rate(base: Path, path_file: Path | None, runs: int, folder: Path) -> float:
-    from curvtrack.sweep.engine import run_study
+def _sweep_rate(
+    base: Path, path_file: Path | None, runs: int, folder: Path, *, warm: bool = False
+) -> float:
+    """Runs per second of a random sweep, end to end as ``curvtrack sweep`` runs it: the
+    study parsed and expanded, the runs on all cores, the parts, ``results.parquet`` and
+    ``results.csv`` written. ``warm``: on the pool kept from the last sweep (its start-up
+    is measured apart); otherwise a new pool is started, as a new process does."""
+    from curvtrack.sweep.engine import close_pool, run_study
     from curvtrack.sweep.study import study_from_dict
 
     data: dict[str, Any] = {
@@ -51,9 +57,13 @@ def _sweep_rate(base: Path, path_file: Path | None, runs: int, folder: Path) -> 
     }
     if path_file is not None:
         data["paths"] = [str(path_file)]
+    if not warm:
+        close_pool()
     start = time.perf_counter()
     study = study_from_dict(data, source=folder / "study.yaml")
-    run_study(study, out=folder / f"out-{runs}-{path_file is None}", progress=False)
+    out = folder / f"out-{runs}-{path_file is None}-{warm}"
+    outcome = run_study(study, out=out, fresh=True, progress=False)
+    assert outcome.computed == runs, "the benchmark sweeps every run"
     return runs / (time.perf_counter() - start)
 
 
@@ -96,21 +106,30 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         "fast": 1e3 * _median_time(lambda: fast.fast_summaries(arm, path, [row]), 50),
     }
 
+    from curvtrack.sweep.engine import close_pool, start_pool
+
     sizes = [500, 2000, 5000] if quick else [1000, 10000, 100000]
     big = 2000 if quick else 20000
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
+        start_pool()  # once, so that numba's cache is filled before anything is timed
+        close_pool()
         result["sweep_runs_per_s"] = {
             "runs": big,
+            "includes": "a new worker pool, expansion, the runs, the parts and the tables",
             "paper": _sweep_rate(base, None, big, folder),
             "waypoints": _sweep_rate(base, _sine_path(folder), big, folder),
         }
-        rates = [_sweep_rate(base, None, n, folder) for n in sizes]
+        close_pool()
+        result["pool_startup_s"] = start_pool()
+        rates = [_sweep_rate(base, None, n, folder, warm=True) for n in sizes]
         result["scaling_runs"] = {
             "runs": sizes,
             "runs_per_s": rates,
+            "includes": "expansion, the runs, the parts and the tables, on a warm pool",
             "shape": _shape(rates),
         }
+        close_pool()  # its workers exit, so their peak memory is counted below
         peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         peak_children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
         result["peak_memory_mb"] = {
@@ -170,9 +189,10 @@ def format_bench(result: dict[str, Any]) -> str:
         + ("  (quick mode: smaller samples)" if result["quick"] else ""),
         f"one run of the paper's example: reference {one['reference']:.3f} ms, "
         f"fast {one['fast']:.3f} ms",
-        f"sweep of {sw['runs']} random runs, all cores: paper path {sw['paper']:.0f} runs/s, "
-        f"waypoint path {sw['waypoints']:.0f} runs/s",
-        "scaling: "
+        f"sweep of {sw['runs']} random runs, all cores, end to end with a new pool: "
+        f"paper path {sw['paper']:.0f} runs/s, waypoint path {sw['waypoints']:.0f} runs/s",
+        f"worker pool start-up: {result['pool_startup_s']:.2f} s",
+        "scaling, on a warm pool: "
         + ", ".join(
             f"{n} runs {r:.0f} runs/s" for n, r in zip(sc["runs"], sc["runs_per_s"], strict=True)
         )

@@ -29,9 +29,18 @@ import pandas as pd
 from curvtrack import __version__
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import METRICS, RunSpec, Study, load_study
-from curvtrack.sweep.worker import ENGINES, run_batch, watch_parent
+from curvtrack.sweep.worker import ENGINES, ready, run_batch, start_worker
 
-__all__ = ["SweepOutcome", "default_workers", "materialize", "run", "run_study"]
+__all__ = [
+    "POOL_STARTUP_S",
+    "SweepOutcome",
+    "close_pool",
+    "default_workers",
+    "materialize",
+    "run",
+    "run_study",
+    "start_pool",
+]
 
 _INT_METRICS = ("steps", "corrections", "corrections_lambda", "corrections_mu", "switches")
 
@@ -77,26 +86,41 @@ def _git_commit(folder: Path) -> str | None:
 def materialize(study: Study, specs: Sequence[RunSpec], stored: pd.DataFrame) -> pd.DataFrame:
     """The results table of the current design: one row per run, in design order."""
     names = study.parameter_names
-    rows: list[dict[str, Any]] = []
-    by_id = {} if stored.empty else {r["run_id"]: r for r in stored.to_dict("records")}
-    for spec in specs:
-        row: dict[str, Any] = {"run_id": spec.run_id, "path": spec.path}
-        for name in names:
-            row[name] = spec.point.get(name)
-        found = by_id.get(spec.run_id)
-        if found is None:
-            row.update(status="pending", error=spec.error, engine="")
-        else:
-            row.update({str(k): v for k, v in found.items() if k != "run_id"})
-        rows.append(row)
-    table = pd.DataFrame(rows)
+    columns: dict[str, list[Any]] = {
+        "run_id": [s.run_id for s in specs],
+        "path": [s.path for s in specs],
+    }
+    for name in names:
+        if name not in columns:
+            columns[name] = [s.point.get(name) for s in specs]
+    table = pd.DataFrame(columns)
+    if not stored.empty:
+        # A stored value wins over the spec's, as for the path and the parameters.
+        stored = stored.drop_duplicates("run_id", keep="last")
+        table = table.drop(columns=[c for c in stored.columns if c != "run_id" and c in table])
+        table = table.merge(stored, on="run_id", how="left", sort=False)
+    if "status" not in table:
+        table["status"] = np.nan
+    pending = table["status"].isna().to_numpy()
+    if pending.any():
+        if "error" not in table:
+            table["error"] = np.nan
+        if "engine" not in table:
+            table["engine"] = np.nan
+        errors = np.array([s.error for s in specs], dtype=object)
+        table["status"] = table["status"].astype(object)
+        table.loc[pending, "status"] = "pending"
+        table["error"] = table["error"].astype(object)
+        table.loc[pending, "error"] = errors[pending]
+        table["engine"] = table["engine"].astype(object)
+        table.loc[pending, "engine"] = ""
     for col in (*METRICS, "status", "error", "engine", "wall_time_s", "config"):
         if col not in table:
             table[col] = np.nan
     for col in _INT_METRICS:
         table[col] = table[col].astype("Int64")
     for col in ("status", "error", "engine", "termination", "config"):
-        table[col] = table[col].fillna("").astype(str)
+        table[col] = table[col].astype(object).where(table[col].notna(), "").astype(str)
     ordered = [
         "run_id",
         "path",
@@ -112,6 +136,64 @@ def materialize(study: Study, specs: Sequence[RunSpec], stored: pd.DataFrame) ->
     return table[ordered + rest]
 
 
+#: What a worker pool costs to start on this kind of machine (spawn, imports, loading the
+#: compiled loop), and a first guess of one run's time: a study whose runs would take less
+#: than the pool saves runs in this process instead. The environment variable
+#: ``CURVTRACK_POOL_STARTUP_S`` overrides it (0: always a pool when ``workers > 1``).
+POOL_STARTUP_S = 1.2
+_PER_RUN_GUESS_S = 4e-4
+
+#: The pool of the last parallel sweep, kept for the next one in this process.
+_POOL: dict[tuple[int, str], ProcessPoolExecutor] = {}
+_READY: dict[tuple[int, str], list[Future[int]]] = {}
+
+
+def close_pool() -> None:
+    """Shut the kept worker pool down (its workers exit); the next sweep starts a new one."""
+    _READY.clear()
+    while _POOL:
+        _, executor = _POOL.popitem()
+        executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _discard_pool() -> None:
+    _READY.clear()
+    while _POOL:
+        _, executor = _POOL.popitem()
+        executor.shutdown(wait=False, cancel_futures=True)
+
+
+def _pool(workers: int, engine: str) -> ProcessPoolExecutor:
+    """The kept pool for ``workers`` and ``engine``, or a new one, started at once."""
+    key = (workers, engine)
+    executor = _POOL.get(key)
+    if executor is not None and not getattr(executor, "_broken", False):
+        return executor
+    _discard_pool()
+    # spawn, not fork: the parent may hold threads (tqdm's monitor, BLAS), which fork copies
+    # in an undefined state.
+    executor = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=get_context("spawn"),
+        initializer=start_worker,
+        initargs=(os.getpid(), engine),
+    )
+    # Start every worker now, while the study expands.
+    _READY[key] = [executor.submit(ready) for _ in range(workers)]
+    _POOL[key] = executor
+    return executor
+
+
+def start_pool(workers: int | None = None, engine: str = "fast") -> float:
+    """Start (or keep) the pool a sweep with ``workers`` would use and wait until every
+    worker is ready; return the seconds that took (for the benchmark)."""
+    workers = default_workers() if workers is None else workers
+    start = time.perf_counter()
+    _pool(workers, engine)
+    wait(_READY[(workers, engine)])
+    return time.perf_counter() - start
+
+
 def run_study(
     study: Study,
     *,
@@ -123,7 +205,13 @@ def run_study(
     runner: Callable[[Sequence[tuple[str, Any]]], list[dict[str, Any]]] = run_batch,
     engine: str = "fast",
 ) -> SweepOutcome:
-    """Run ``study``; see :func:`run` for the arguments."""
+    """Run ``study``; see :func:`run` for the arguments.
+
+    With more than one worker, a study whose runs would save less time than starting a
+    pool costs (:data:`POOL_STARTUP_S`) runs in this process, unless a pool is kept from
+    an earlier sweep; otherwise the pool starts before the study expands and stays for the
+    next sweep (:func:`close_pool` ends it).
+    """
     if engine not in ENGINES:
         raise ValueError(f"`engine` must be one of {ENGINES}, but got {engine!r}.")
     if runner is run_batch:
@@ -136,6 +224,12 @@ def run_study(
     if fresh:
         store.clear()
     started = datetime.now(UTC)
+    size = len(study.points()) * len(study.paths)
+    saved = size * _PER_RUN_GUESS_S * (1.0 - 1.0 / workers)
+    startup = float(os.environ.get("CURVTRACK_POOL_STARTUP_S", POOL_STARTUP_S))
+    warm = (workers, engine) in _POOL
+    use_pool = workers > 1 and (warm or saved >= startup)
+    executor = _pool(workers, engine) if use_pool else None
     specs = study.expand()
     done = store.done_ids()
     pending: list[RunSpec] = []
@@ -169,7 +263,12 @@ def run_study(
     interrupted = False
     batch_size = 1
     try:
-        if work:
+        if work and executor is not None:
+            batch_size = _batch_size(_PER_RUN_GUESS_S, batch_seconds, len(work), workers)
+            computed += _run_parallel(
+                work, batch_size, batch_seconds, workers, executor, runner, store, bar
+            )
+        elif work:
             # Calibrate the batch size here on a few runs, whose results are kept: the
             # first pays for building the path, so the rest are timed.
             head = work[: min(len(work), 9)]
@@ -181,18 +280,18 @@ def run_study(
             computed += len(first)
             bar.update(len(first))
             rest = work[len(head) :]
-            batch_size = max(1, min(5000, int(batch_seconds / per_run)))
-            batch_size = min(batch_size, max(1, math.ceil(len(rest) / (4 * workers))))
-            if workers == 1:
-                for batch in _batches(rest, batch_size):
-                    rows = runner(batch)
-                    store.append(rows)
-                    computed += len(rows)
-                    bar.update(len(rows))
-            else:
-                computed += _run_parallel(rest, batch_size, workers, runner, store, bar)
+            batch_size = _batch_size(per_run, batch_seconds, len(rest), workers)
+            for batch in _batches(rest, batch_size):
+                rows = runner(batch)
+                store.append(rows)
+                computed += len(rows)
+                bar.update(len(rows))
     except KeyboardInterrupt:
         interrupted = True
+        _discard_pool()
+    except BaseException:
+        _discard_pool()
+        raise
     finally:
         bar.close()
         table = materialize(study, specs, store.load())
@@ -213,36 +312,38 @@ def run_study(
     )
 
 
+def _batch_size(per_run: float, batch_seconds: float, runs: int, workers: int) -> int:
+    """Runs per task: about ``batch_seconds`` of work, and at least four tasks a worker."""
+    size = max(1, min(5000, int(batch_seconds / max(per_run, 1e-7))))
+    return min(size, max(1, math.ceil(runs / (4 * workers))))
+
+
 def _run_parallel(
     work: list[tuple[str, Any]],
     batch_size: int,
+    batch_seconds: float,
     workers: int,
+    executor: ProcessPoolExecutor,
     runner: Callable[[Sequence[tuple[str, Any]]], list[dict[str, Any]]],
     store: ResultsStore,
     bar: Any,
 ) -> int:
+    """Run ``work`` on the pool; each batch's size follows the run time measured so far."""
     computed = 0
-    # spawn, not fork: the parent may hold threads (tqdm's monitor, BLAS), which fork copies
-    # in an undefined state.
-    executor = ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=get_context("spawn"),
-        initializer=watch_parent,
-        initargs=(os.getpid(),),
-    )
-    batches = _batches(work, batch_size)
+    timed = [0.0, 0]  # the summed wall time of the rows back, and their count
     running: set[Future[list[dict[str, Any]]]] = set()
-    try:
-        # Keep a bounded number of batches in flight, so an interrupt loses little.
-        for batch in batches:
-            running.add(executor.submit(runner, batch))
-            if len(running) >= 2 * workers:
-                finished, running = _drain(running, FIRST_COMPLETED)
-                computed += _store(finished, store, bar)
-        finished, running = _drain(running, None)
-        computed += _store(finished, store, bar)
-    finally:
-        executor.shutdown(wait=False, cancel_futures=True)
+    k = 0
+    # Keep a bounded number of batches in flight, so an interrupt loses little.
+    while k < len(work):
+        if timed[1]:
+            batch_size = _batch_size(timed[0] / timed[1], batch_seconds, len(work), workers)
+        running.add(executor.submit(runner, work[k : k + batch_size]))
+        k += batch_size
+        if len(running) >= 2 * workers:
+            finished, running = _drain(running, FIRST_COMPLETED)
+            computed += _store(finished, store, bar, timed)
+    finished, running = _drain(running, None)
+    computed += _store(finished, store, bar, timed)
     return computed
 
 
@@ -256,12 +357,16 @@ def _drain(
     return set(done), set(not_done)
 
 
-def _store(finished: set[Future[list[dict[str, Any]]]], store: ResultsStore, bar: Any) -> int:
+def _store(
+    finished: set[Future[list[dict[str, Any]]]], store: ResultsStore, bar: Any, timed: list[Any]
+) -> int:
     count = 0
     for future in finished:
         rows = future.result()
         store.append(rows)
         count += len(rows)
+        timed[0] += sum(float(r.get("wall_time_s") or 0.0) for r in rows)
+        timed[1] += len(rows)
         bar.update(len(rows))
     return count
 

@@ -12,6 +12,7 @@ import json
 import os
 import uuid
 from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -44,26 +45,46 @@ class ResultsStore:
         return sorted(self.parts.glob("part-*.parquet"))
 
     def append(self, rows: Sequence[Mapping[str, Any]]) -> Path:
-        """Write one batch of rows as a new part, atomically."""
-        frame = pd.DataFrame(list(rows))
-        name = f"part-{pd.Timestamp.now('UTC').strftime('%Y%m%dT%H%M%S%f')}-{uuid.uuid4().hex[:8]}"
+        """Write one batch of rows as a new part, atomically (straight from its columns:
+        every key of any row, in the order first seen; a row without a key has a null)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        names = {key: None for row in rows for key in row}
+        columns = {key: [row.get(key) for row in rows] for key in names}
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
+        name = f"part-{stamp}-{uuid.uuid4().hex[:8]}"
         final = self.parts / f"{name}.parquet"
         tmp = self.parts / f".{name}.tmp"
-        frame.to_parquet(tmp, index=False)
+        try:
+            table = pa.table(columns)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a column
+            pd.DataFrame(columns).to_parquet(tmp, index=False)
+        else:
+            pq.write_table(table, tmp)
         os.replace(tmp, final)
         return final
 
-    def load(self) -> pd.DataFrame:
-        """Every stored row (the last one wins for a repeated ``run_id``)."""
+    def load(self, columns: Sequence[str] | None = None) -> pd.DataFrame:
+        """Every stored row (the last one wins for a repeated ``run_id``); only
+        ``columns`` (with ``run_id``) when given."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
         files = self.part_files()
         if not files:
             return pd.DataFrame()
-        frames = [pd.read_parquet(f) for f in files]
-        frame = pd.concat(frames, ignore_index=True)
+        wanted = None if columns is None else ["run_id", *(c for c in columns if c != "run_id")]
+        try:
+            tables = [pq.read_table(f, columns=wanted) for f in files]
+            frame: pd.DataFrame = pa.concat_tables(tables, promote_options="permissive").to_pandas()
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+            frames = [pd.read_parquet(f, columns=wanted) for f in files]
+            frame = pd.concat(frames, ignore_index=True)
         return frame.drop_duplicates("run_id", keep="last").reset_index(drop=True)
 
     def done_ids(self) -> set[str]:
-        frame = self.load()
+        frame = self.load(columns=["run_id"])
         return set() if frame.empty else set(frame["run_id"])
 
     def write_table(self, table: pd.DataFrame) -> None:
@@ -72,10 +93,25 @@ class ResultsStore:
             final = self.out / name
             tmp = self.out / f".{name}.{uuid.uuid4().hex}.tmp"
             if name.endswith(".csv"):
-                table.to_csv(tmp, index=False)
+                _write_csv(table, tmp)
             else:
                 table.to_parquet(tmp, index=False)
             os.replace(tmp, final)
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         atomic_write_text(self.out / "manifest.json", json.dumps(manifest, indent=2, default=str))
+
+
+def _write_csv(table: pd.DataFrame, file: Path) -> None:
+    """``table`` as CSV: by pyarrow's writer (fast), quoting only where needed, as pandas
+    does; by pandas when a column does not convert."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    try:
+        arrow = pa.Table.from_pandas(table, preserve_index=False)
+        if any(pa.types.is_boolean(t) or pa.types.is_nested(t) for t in arrow.schema.types):
+            raise pa.ArrowInvalid("pandas writes these its own way")
+        pcsv.write_csv(arrow, file, pcsv.WriteOptions(quoting_style="needed"))
+    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+        table.to_csv(file, index=False)

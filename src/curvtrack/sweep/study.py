@@ -129,10 +129,26 @@ class Study:
         return apply_overrides(data, dict(point))
 
     def expand(self) -> list[RunSpec]:
-        """Every setting on every path, each resolved and hashed."""
+        """Every setting on every path, each resolved and hashed.
+
+        The base config on each path is validated once; a setting that varies only tracker
+        keys is then checked by :class:`~curvtrack.settings.TrackerSettings` alone and its
+        resolved config built by replacing those values, hashed from the pre-serialised
+        rest. Anything else (another key, a value that needs coercion or fails a check)
+        takes the full validation, which gives the same resolved config and id.
+        """
+        templates = [(name, path, _Template.of(self, path)) for name, path in self.paths]
         specs = []
         for point in self.points():
-            for path_name, path in self.paths:
+            for path_name, path, template in templates:
+                if template is not None:
+                    quick = template.resolve(point)
+                    if quick is not None:
+                        run_id, resolved = quick
+                        specs.append(
+                            RunSpec(run_id=run_id, point=point, path=path_name, config=resolved)
+                        )
+                        continue
                 raw = self.config_for(point, path)
                 try:
                     resolved = config_from_dict(raw, origin=f"{self.name}").resolved()
@@ -153,6 +169,85 @@ class Study:
                     )
                 )
         return specs
+
+
+_TRACKER_PREFIX = "tracker."
+
+
+class _Template:
+    """The resolved config of the base on one path, ready to take tracker values.
+
+    ``resolve`` gives the same resolved config and ``run_id`` as the full validation
+    (``tests/test_sweep.py`` compares the two), or None when it cannot be sure.
+    """
+
+    def __init__(self, resolved: dict[str, Any]) -> None:
+        from curvtrack.config import _TRACKER_MODEL, TRACKER_KEYS
+
+        self.resolved = resolved
+        self.tracker: dict[str, Any] = resolved["tracker"]
+        keys = sorted(resolved)
+        before = [k for k in keys if k < "tracker"]
+        after = [k for k in keys if k > "tracker"]
+
+        def dumps(value: Any) -> str:
+            return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+        prefix = "{" + "".join(f"{dumps(k)}:{dumps(resolved[k])}," for k in before)
+        self.head = hashlib.sha256((prefix + '"tracker":').encode())
+        self.tail = "".join(f",{dumps(k)}:{dumps(resolved[k])}" for k in after) + "}"
+        # The accepted type and the canonical form of each tracker key's values.
+        self.kinds: dict[str, Any] = {}
+        for key in TRACKER_KEYS:
+            annotation = _TRACKER_MODEL.model_fields[key].annotation
+            if annotation is float:
+                self.kinds[key] = float
+            elif annotation is int:
+                self.kinds[key] = int
+            else:
+                self.kinds[key] = frozenset(str(e.value) for e in annotation)  # type: ignore[union-attr]
+
+    @staticmethod
+    def of(study: Study, path: Mapping[str, Any]) -> _Template | None:
+        try:
+            resolved = config_from_dict(study.config_for({}, path), origin=study.name).resolved()
+        except ConfigError:
+            return None
+        if not isinstance(resolved.get("tracker"), dict):
+            return None
+        return _Template(resolved)
+
+    def resolve(self, point: Mapping[str, Value]) -> tuple[str, dict[str, Any]] | None:
+        from curvtrack.settings import TrackerSettings
+
+        tracker = dict(self.tracker)
+        for dotted, value in point.items():
+            if not dotted.startswith(_TRACKER_PREFIX):
+                return None
+            key = dotted[len(_TRACKER_PREFIX) :]
+            kind = self.kinds.get(key)
+            if kind is None:
+                return None
+            if kind is float:
+                if type(value) is not float and type(value) is not int:
+                    return None
+                value = float(value)
+                if not math.isfinite(value):
+                    return None
+            elif kind is int:
+                if type(value) is not int:
+                    return None
+            elif type(value) is not str or value not in kind:
+                return None
+            tracker[key] = value
+        try:
+            TrackerSettings(**tracker)
+        except (ValueError, TypeError):
+            return None
+        digest = self.head.copy()
+        text = json.dumps(tracker, sort_keys=True, separators=(",", ":"), allow_nan=True)
+        digest.update((text + self.tail).encode())
+        return digest.hexdigest()[:16], {**self.resolved, "tracker": tracker}
 
 
 def _load_yaml(source: Path) -> tuple[Any, str]:

@@ -15,11 +15,48 @@ from typing import Any
 
 from curvtrack.config import config_from_dict, run_track
 
-__all__ = ["ENGINES", "run_batch", "run_one", "watch_parent"]
+__all__ = ["ENGINES", "run_batch", "run_one", "start_worker", "watch_parent"]
 
 #: ``fast``: the fast engine, and the reference for every run it cannot take;
 #: ``reference``: the reference engine for every run.
 ENGINES = ("fast", "reference")
+
+
+#: The fields of a :class:`~curvtrack.results.TrackSummary`, in order.
+_SUMMARY_FIELDS: tuple[str, ...] = ()
+
+#: The fast engine's setup of each mechanism and path this process has run, by their
+#: JSON; a worker keeps it across batches (a spline path is built once, not per batch).
+_SETUPS: dict[str, tuple[Any, ...] | None] = {}
+_MAX_SETUPS = 64
+
+
+def _summary_fields() -> tuple[str, ...]:
+    global _SUMMARY_FIELDS
+    if not _SUMMARY_FIELDS:
+        import dataclasses
+
+        from curvtrack.results import TrackSummary
+
+        _SUMMARY_FIELDS = tuple(f.name for f in dataclasses.fields(TrackSummary))
+    return _SUMMARY_FIELDS
+
+
+def _config_json(config: Mapping[str, Any], cache: dict[int, tuple[Any, str]]) -> str:
+    """``json.dumps(config, sort_keys=True, allow_nan=True)``, with the text of each
+    section shared by several configs of a batch (the same object) made once."""
+    parts = []
+    for key in sorted(config):
+        value = config[key]
+        found = cache.get(id(value))
+        if found is None or found[0] is not value:
+            text = json.dumps(value, sort_keys=True, allow_nan=True)
+            if isinstance(value, dict | list):
+                cache[id(value)] = (value, text)
+        else:
+            text = found[1]
+        parts.append(f"{json.dumps(key)}: {text}")
+    return "{" + ", ".join(parts) + "}"
 
 
 def run_one(run_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
@@ -63,12 +100,25 @@ def _run_fast(
     batch: Sequence[tuple[str, Mapping[str, Any]]], rows: list[dict[str, Any] | None]
 ) -> None:
     """Fill in the rows of the runs the fast engine takes; leave the others None."""
+    # Configs of one study share their mechanism and path objects: group by identity
+    # first, by content second.
+    keys: dict[tuple[int, int], tuple[Any, Any, str]] = {}
     groups: dict[str, list[int]] = {}
     for k, (_, config) in enumerate(batch):
-        key = json.dumps([config.get("mechanism"), config.get("path")], sort_keys=True)
-        groups.setdefault(key, []).append(k)
-    for members in groups.values():
-        setup = _fast_setup(batch[members[0]][1])
+        mech, path = config.get("mechanism"), config.get("path")
+        found = keys.get((id(mech), id(path)))
+        if found is None or found[0] is not mech or found[1] is not path:
+            found = (mech, path, json.dumps([mech, path], sort_keys=True))
+            keys[(id(mech), id(path))] = found
+        groups.setdefault(found[2], []).append(k)
+    texts: dict[int, tuple[Any, str]] = {}
+    fields = _summary_fields()
+    for key, members in groups.items():
+        if key not in _SETUPS:
+            if len(_SETUPS) >= _MAX_SETUPS:
+                _SETUPS.pop(next(iter(_SETUPS)))
+            _SETUPS[key] = _fast_setup(batch[members[0]][1])
+        setup = _SETUPS[key]
         if setup is None:
             continue
         arm, path, lam0, mu0, margin, err0 = setup
@@ -82,19 +132,20 @@ def _run_fast(
             and not err0 > batch[k][1]["tracker"]["position_error_limit"]
         ]
         start = time.perf_counter()
-        found = fast_summaries(
+        found_summaries = fast_summaries(
             arm, path, [settings_row(batch[k][1]["tracker"], lam0, mu0) for k in take]
         )
         per_run = (time.perf_counter() - start) / max(len(take), 1)
-        for k, summary in zip(take, found, strict=True):
+        for k, summary in zip(take, found_summaries, strict=True):
             if summary is None:
                 continue
             run_id, config = batch[k]
             row: dict[str, Any] = {"run_id": run_id, "status": "ok", "error": ""}
-            row.update(summary.to_dict())
+            for name in fields:
+                row[name] = getattr(summary, name)
             row["engine"] = "fast"
             row["wall_time_s"] = per_run
-            row["config"] = json.dumps(config, sort_keys=True, allow_nan=True)
+            row["config"] = _config_json(config, texts)
             rows[k] = row
 
 
@@ -130,3 +181,24 @@ def watch_parent(parent: int, interval: float = 0.5) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="curvtrack-watch-parent", daemon=True).start()
+
+
+def start_worker(parent: int, engine: str = "fast") -> None:
+    """Worker initializer: :func:`watch_parent`, then load what a batch needs (the fast
+    engine's compiled loop), so that a pool starts while the parent expands its study."""
+    watch_parent(parent)
+    if engine == "fast":
+        from curvtrack.fast import fast_summaries, settings_row
+        from curvtrack.mechanisms.rr import RRArm
+        from curvtrack.paths import LinePath
+        from curvtrack.settings import TrackerSettings
+
+        arm = RRArm(l1=500.0, l2=500.0)
+        line = LinePath((-50.0, 300.0), (50.0, 300.0))
+        lam0, mu0 = arm.inverse(*line.start, 1)
+        fast_summaries(arm, line, [settings_row(TrackerSettings(), lam0, mu0)])
+
+
+def ready() -> int:
+    """A task that does nothing: submitting one per worker starts them all."""
+    return os.getpid()

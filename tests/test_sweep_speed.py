@@ -1,0 +1,189 @@
+"""The sweep's fast paths: quick expansion, the worker's rows, the store, the pool."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from curvtrack.config import ConfigError, config_from_dict
+from curvtrack.sweep import engine as engine_module
+from curvtrack.sweep import load_study, run, run_study
+from curvtrack.sweep.store import ResultsStore
+from curvtrack.sweep.study import Study, run_id_of
+from curvtrack.sweep.worker import run_batch, run_one
+
+TIMING = ["wall_time_s"]
+
+
+def _random_study(
+    write_study: Callable[..., Path], name: str, samples: int, parameter: str, paths: str = ""
+) -> Study:
+    """A random study of one tracker parameter, on the base path or the named paths."""
+    lines = [
+        f"name: {name}",
+        "base: {configs}/paper_table1.yaml",
+        f"design: {{{{type: random, samples: {samples}, seed: 1}}}}",
+        f"parameters: {{{{tracker.{parameter}}}}}",
+    ]
+    if paths:
+        files = ", ".join(f"{{configs}}/paths/{p.strip()}.yaml" for p in paths.split(","))
+        lines.append(f"paths: [{files}]")
+    return load_study(write_study("\n".join(lines) + "\n"))
+
+
+def _slow(study, spec):  # type: ignore[no-untyped-def]
+    """The run id and resolved config by the full validation of the raw config."""
+    raw = study.config_for(spec.point, dict(study.paths)[spec.path])
+    try:
+        resolved = config_from_dict(raw, origin=study.name).resolved()
+    except ConfigError as exc:
+        return run_id_of(raw), None, str(exc)
+    return run_id_of(resolved), resolved, ""
+
+
+def test_quick_expansion_gives_the_full_validations_ids_and_configs(
+    write_study: Callable[..., Path],
+) -> None:
+    """Every kind of tracker value (float, int, open choice, an int for a float, a value
+    a check rejects), on a polynomial and a spline path; and a non-tracker key."""
+    study = load_study(
+        write_study(
+            """
+            name: quick
+            base: {configs}/paper_table1.yaml
+            design: {{type: random, samples: 150, seed: 3}}
+            parameters:
+              tracker.position_error_limit: {{low: 3, high: 15, int: true}}
+              tracker.increment_large_deg: {{low: 0.2, high: 3.0}}
+              tracker.max_steps: {{low: 20, high: 400, int: true}}
+              tracker.approach_tangent: [current, desired]
+              tracker.theta_gain: [0.5, 2, 0.25]
+            paths: [{configs}/paths/paper.yaml, {configs}/paths/sine.yaml]
+            """
+        )
+    )
+    specs = study.expand()
+    assert len(specs) == 300
+    assert any(s.config is None for s in specs)
+    assert any(s.config is not None for s in specs)
+    for spec in specs:
+        run_id, resolved, error = _slow(study, spec)
+        assert spec.run_id == run_id
+        assert spec.config == resolved
+        assert spec.error == error
+        if resolved is not None:
+            assert run_id_of(spec.config) == spec.run_id
+
+    listed = load_study(
+        write_study(
+            """
+            name: listed
+            base: {configs}/paper_table1.yaml
+            design:
+              type: list
+              runs:
+                - {{mechanism.l2: 480.0}}
+                - {{tracker.position_error_limit: 4.0, mechanism.l1: 510.0}}
+                - {{tracker.position_error_limit: .nan}}
+                - {{tracker.initial_driving: mu}}
+            """
+        )
+    )
+    for spec in listed.expand():
+        assert (spec.run_id, spec.config, spec.error) == _slow(listed, spec)
+
+
+def test_worker_rows_equal_the_reference_rows_but_for_the_engine(
+    write_study: Callable[..., Path],
+) -> None:
+    study = _random_study(
+        write_study, "rows", 6, "position_error_limit: {{low: 3, high: 12}}", "paper, sine"
+    )
+    batch = [(s.run_id, s.config) for s in study.expand()]
+    fast = run_batch(batch)
+    reference = [run_one(run_id, config) for run_id, config in batch]
+    for a, b in zip(fast, reference, strict=True):
+        assert a["engine"] == "fast"
+        assert b["engine"] == "reference"
+        assert (
+            a["config"]
+            == b["config"]
+            == json.dumps(dict(batch[fast.index(a)][1]), sort_keys=True, allow_nan=True)
+        )
+        drop = ("engine", "wall_time_s")
+        assert {k: v for k, v in a.items() if k not in drop} == {
+            k: v for k, v in b.items() if k not in drop
+        }
+
+
+def test_engine_column_and_fallback_through_a_real_parallel_sweep(
+    tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """On the worker pool: a waypoint path runs on the fast engine; a setting the fast
+    engine leaves (a boundary margin beyond the initial pose's) goes to the reference,
+    which reports it, and the table says which engine gave each row."""
+    monkeypatch.setenv("CURVTRACK_POOL_STARTUP_S", "0")
+    study = write_study(
+        """
+        name: engines
+        base: {configs}/paper_table1.yaml
+        design: {{type: grid}}
+        parameters:
+          tracker.position_error_limit: [4, 8, 12]
+          tracker.boundary_margin: [0.1, 5000.0]
+        paths: [{configs}/paths/sine.yaml, {configs}/paths/circle.yaml]
+        """,
+    )
+    table = run(study, workers=2, out=tmp_path / "out", progress=False)
+    assert len(table) == 12
+    normal = table["tracker.boundary_margin"] == 0.1
+    assert (table.loc[normal, "engine"] == "fast").all()
+    assert (table.loc[normal, "status"] == "ok").all()
+    assert (table.loc[~normal, "engine"] == "reference").all()
+    assert (table.loc[~normal, "status"] == "failed").all()
+    assert table.loc[~normal, "error"].str.contains("boundary_margin").all()
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["workers"] == 2
+
+    serial = run(study, workers=1, out=tmp_path / "serial", progress=False)
+    pd.testing.assert_frame_equal(table.drop(columns=TIMING), serial.drop(columns=TIMING))
+
+
+def test_a_small_study_runs_in_process_and_a_kept_pool_is_reused(
+    tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    study = _random_study(write_study, "small", 5, "theta_gain: {{low: 0.2, high: 0.9}}")
+    engine_module.close_pool()
+    monkeypatch.delenv("CURVTRACK_POOL_STARTUP_S", raising=False)
+    run_study(study, workers=2, out=tmp_path / "a", progress=False)
+    assert not engine_module._POOL  # five runs: no pool started
+    monkeypatch.setenv("CURVTRACK_POOL_STARTUP_S", "0")
+    run_study(study, workers=2, out=tmp_path / "b", progress=False)
+    kept = engine_module._POOL[(2, "fast")]
+    monkeypatch.delenv("CURVTRACK_POOL_STARTUP_S")
+    again = run_study(study, workers=2, out=tmp_path / "c", progress=False)
+    assert engine_module._POOL[(2, "fast")] is kept  # a kept pool is used, even for five
+    assert again.computed == 5
+    engine_module.close_pool()
+    assert not engine_module._POOL
+
+
+def test_store_keeps_rows_with_different_keys_and_types(tmp_path: Path) -> None:
+    store = ResultsStore(tmp_path)
+    store.append([{"run_id": "a", "status": "failed", "error": "bad"}])
+    store.append([{"run_id": "b", "status": "ok", "steps": 3}, {"run_id": "c", "steps": None}])
+    store.append([{"run_id": "d", "x": 1}, {"run_id": "e", "x": 2.5}])
+    store.append([{"run_id": "a", "status": "ok", "steps": 7}])
+    frame = store.load().set_index("run_id")
+    assert list(frame.index) == ["b", "c", "d", "e", "a"]
+    assert frame.loc["a", "status"] == "ok"
+    assert frame.loc["a", "steps"] == 7
+    assert frame.loc["b", "steps"] == 3
+    assert pd.isna(frame.loc["c", "steps"])
+    assert frame.loc["d", "x"] == 1
+    assert frame.loc["e", "x"] == 2.5
+    assert store.done_ids() == {"a", "b", "c", "d", "e"}

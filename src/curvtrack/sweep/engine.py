@@ -9,6 +9,7 @@ run whose resolved config (its ``run_id``) is already stored.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import os
 import platform
@@ -230,62 +231,82 @@ def run_study(
     warm = (workers, engine) in _POOL
     use_pool = workers > 1 and (warm or saved >= startup)
     executor = _pool(workers, engine) if use_pool else None
-    specs = study.expand()
     done = store.done_ids()
-    pending: list[RunSpec] = []
+    specs: list[RunSpec] = []
     seen: set[str] = set()
-    for spec in specs:
-        if spec.run_id in done or spec.run_id in seen:
-            continue
-        seen.add(spec.run_id)
-        pending.append(spec)
-    invalid = [s for s in pending if s.config is None]
-    if invalid:
-        store.append(
-            [
-                {
-                    "run_id": s.run_id,
-                    "status": "failed",
-                    "error": s.error,
-                    "engine": "",
-                    "wall_time_s": 0.0,
-                }
-                for s in invalid
-            ]
-        )
-    work = [(s.run_id, s.config) for s in pending if s.config is not None]
+    invalid: list[RunSpec] = []
 
+    def pending_work() -> Iterator[tuple[str, Any]]:
+        """The runs to compute, as the study expands (``specs`` fills up meanwhile)."""
+        for spec in study.iter_specs():
+            specs.append(spec)
+            if spec.run_id in done or spec.run_id in seen:
+                continue
+            seen.add(spec.run_id)
+            if spec.config is None:
+                invalid.append(spec)
+            else:
+                yield spec.run_id, spec.config
+
+    def store_invalid() -> None:
+        if invalid:
+            store.append(
+                [
+                    {
+                        "run_id": s.run_id,
+                        "status": "failed",
+                        "error": s.error,
+                        "engine": "",
+                        "wall_time_s": 0.0,
+                    }
+                    for s in invalid
+                ]
+            )
+            invalid.clear()
+
+    work_iter = pending_work()
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 
-    bar = tqdm(total=len(work), disable=not show, unit="run", desc=study.name, smoothing=0.1)
+    bar = tqdm(
+        total=max(size - len(done), 0),
+        disable=not show,
+        unit="run",
+        desc=study.name,
+        smoothing=0.1,
+    )
     computed = 0
     interrupted = False
     batch_size = 1
     try:
-        if work and executor is not None:
-            batch_size = _batch_size(_PER_RUN_GUESS_S, batch_seconds, len(work), workers)
+        if executor is not None:
+            # The first batches go to the pool while the rest of the study expands.
+            batch_size = _batch_size(_PER_RUN_GUESS_S, batch_seconds, size, workers)
             computed += _run_parallel(
-                work, batch_size, batch_seconds, workers, executor, runner, store, bar
+                work_iter, size, batch_size, batch_seconds, workers, executor, runner, store, bar
             )
-        elif work:
-            # Calibrate the batch size here on a few runs, whose results are kept: the
-            # first pays for building the path, so the rest are timed.
-            head = work[: min(len(work), 9)]
-            first = runner(head[:1])
-            t0 = time.perf_counter()
-            first += runner(head[1:])
-            per_run = max((time.perf_counter() - t0) / max(len(head) - 1, 1), 1e-7)
-            store.append(first)
-            computed += len(first)
-            bar.update(len(first))
-            rest = work[len(head) :]
-            batch_size = _batch_size(per_run, batch_seconds, len(rest), workers)
-            for batch in _batches(rest, batch_size):
-                rows = runner(batch)
-                store.append(rows)
-                computed += len(rows)
-                bar.update(len(rows))
+            store_invalid()
+        else:
+            work = list(work_iter)
+            store_invalid()
+            if work:
+                # Calibrate the batch size here on a few runs, whose results are kept: the
+                # first pays for building the path, so the rest are timed.
+                head = work[: min(len(work), 9)]
+                first = runner(head[:1])
+                t0 = time.perf_counter()
+                first += runner(head[1:])
+                per_run = max((time.perf_counter() - t0) / max(len(head) - 1, 1), 1e-7)
+                store.append(first)
+                computed += len(first)
+                bar.update(len(first))
+                rest = work[len(head) :]
+                batch_size = _batch_size(per_run, batch_seconds, len(rest), workers)
+                for batch in _batches(rest, batch_size):
+                    rows = runner(batch)
+                    store.append(rows)
+                    computed += len(rows)
+                    bar.update(len(rows))
     except KeyboardInterrupt:
         interrupted = True
         _discard_pool()
@@ -294,21 +315,19 @@ def run_study(
         raise
     finally:
         bar.close()
+        for _ in work_iter:  # an interrupted sweep's table still lists every run
+            pass
+        store_invalid()
         table = materialize(study, specs, store.load())
         store.write_table(table)
+        skipped = len(specs) - len(seen)
         store.write_manifest(
-            _manifest(
-                study, started, table, computed, len(specs) - len(pending), workers, batch_size
-            )
+            _manifest(study, started, table, computed, skipped, workers, batch_size)
         )
     if interrupted:
         raise KeyboardInterrupt
     return SweepOutcome(
-        table=table,
-        out=out,
-        computed=computed,
-        skipped=len(specs) - len(pending),
-        interrupted=interrupted,
+        table=table, out=out, computed=computed, skipped=skipped, interrupted=interrupted
     )
 
 
@@ -319,7 +338,8 @@ def _batch_size(per_run: float, batch_seconds: float, runs: int, workers: int) -
 
 
 def _run_parallel(
-    work: list[tuple[str, Any]],
+    work: Iterator[tuple[str, Any]],
+    size: int,
     batch_size: int,
     batch_seconds: float,
     workers: int,
@@ -328,17 +348,19 @@ def _run_parallel(
     store: ResultsStore,
     bar: Any,
 ) -> int:
-    """Run ``work`` on the pool; each batch's size follows the run time measured so far."""
+    """Run ``work`` (of about ``size`` runs) on the pool; each batch's size follows the run
+    time measured so far."""
     computed = 0
     timed = [0.0, 0]  # the summed wall time of the rows back, and their count
     running: set[Future[list[dict[str, Any]]]] = set()
-    k = 0
     # Keep a bounded number of batches in flight, so an interrupt loses little.
-    while k < len(work):
+    while True:
         if timed[1]:
-            batch_size = _batch_size(timed[0] / timed[1], batch_seconds, len(work), workers)
-        running.add(executor.submit(runner, work[k : k + batch_size]))
-        k += batch_size
+            batch_size = _batch_size(timed[0] / timed[1], batch_seconds, size, workers)
+        batch = list(itertools.islice(work, batch_size))
+        if not batch:
+            break
+        running.add(executor.submit(runner, batch))
         if len(running) >= 2 * workers:
             finished, running = _drain(running, FIRST_COMPLETED)
             computed += _store(finished, store, bar, timed)

@@ -21,6 +21,10 @@ import pandas as pd
 __all__ = ["ResultsStore", "atomic_write_text"]
 
 
+#: Columns whose values are unique per row: not dictionary-encoded (it would only cost).
+_UNIQUE = frozenset({"run_id", "config", "wall_time_s"})
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     tmp.write_text(text)
@@ -59,9 +63,11 @@ class ResultsStore:
         try:
             table = pa.table(columns)
         except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a column
-            pd.DataFrame(columns).to_parquet(tmp, index=False)
+            pd.DataFrame(columns).to_parquet(tmp, index=False, use_dictionary=False)
         else:
-            pq.write_table(table, tmp)
+            # No dictionary encoding: most columns (run ids, configs, metrics) are unique
+            # per row, where it costs several times the rest of the write.
+            pq.write_table(table, tmp, use_dictionary=False)
         os.replace(tmp, final)
         return final
 
@@ -95,7 +101,8 @@ class ResultsStore:
             if name.endswith(".csv"):
                 _write_csv(table, tmp)
             else:
-                table.to_parquet(tmp, index=False)
+                repeated = [c for c in table.columns if c not in _UNIQUE]
+                table.to_parquet(tmp, index=False, use_dictionary=repeated)
             os.replace(tmp, final)
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:

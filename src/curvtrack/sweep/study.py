@@ -22,7 +22,7 @@ import copy
 import hashlib
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -129,7 +129,12 @@ class Study:
         return apply_overrides(data, dict(point))
 
     def expand(self) -> list[RunSpec]:
-        """Every setting on every path, each resolved and hashed.
+        """Every setting on every path, each resolved and hashed (see :meth:`iter_specs`)."""
+        return list(self.iter_specs())
+
+    def iter_specs(self) -> Iterator[RunSpec]:
+        """:meth:`expand` one run at a time, in the same order, so that a sweep can start
+        the first runs while the rest expand.
 
         The base config on each path is validated once; a setting that varies only tracker
         keys is then checked by :class:`~curvtrack.settings.TrackerSettings` alone and its
@@ -138,37 +143,29 @@ class Study:
         takes the full validation, which gives the same resolved config and id.
         """
         templates = [(name, path, _Template.of(self, path)) for name, path in self.paths]
-        specs = []
         for point in self.points():
             for path_name, path, template in templates:
                 if template is not None:
                     quick = template.resolve(point)
                     if quick is not None:
                         run_id, resolved = quick
-                        specs.append(
-                            RunSpec(run_id=run_id, point=point, path=path_name, config=resolved)
-                        )
+                        yield RunSpec(run_id=run_id, point=point, path=path_name, config=resolved)
                         continue
                 raw = self.config_for(point, path)
                 try:
                     resolved = config_from_dict(raw, origin=f"{self.name}").resolved()
                 except ConfigError as exc:
-                    specs.append(
-                        RunSpec(
-                            run_id=run_id_of(raw),
-                            point=point,
-                            path=path_name,
-                            config=None,
-                            error=str(exc),
-                        )
+                    yield RunSpec(
+                        run_id=run_id_of(raw),
+                        point=point,
+                        path=path_name,
+                        config=None,
+                        error=str(exc),
                     )
                     continue
-                specs.append(
-                    RunSpec(
-                        run_id=run_id_of(resolved), point=point, path=path_name, config=resolved
-                    )
+                yield RunSpec(
+                    run_id=run_id_of(resolved), point=point, path=path_name, config=resolved
                 )
-        return specs
 
 
 _TRACKER_PREFIX = "tracker."
@@ -178,7 +175,7 @@ class _Template:
     """The resolved config of the base on one path, ready to take tracker values.
 
     ``resolve`` gives the same resolved config and ``run_id`` as the full validation
-    (``tests/test_sweep.py`` compares the two), or None when it cannot be sure.
+    (``tests/test_sweep_speed.py`` compares the two), or None when it cannot be sure.
     """
 
     def __init__(self, resolved: dict[str, Any]) -> None:

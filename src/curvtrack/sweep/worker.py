@@ -5,6 +5,7 @@ Kept free of pandas and plotting so that spawned workers start quickly.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -188,15 +189,22 @@ def start_worker(parent: int, engine: str = "fast") -> None:
     engine's compiled loop), so that a pool starts while the parent expands its study."""
     watch_parent(parent)
     if engine == "fast":
-        from curvtrack.fast import fast_summaries, settings_row
-        from curvtrack.mechanisms.rr import RRArm
-        from curvtrack.paths import LinePath
-        from curvtrack.settings import TrackerSettings
+        # A batch meets the same error, if any, and reports it.
+        with contextlib.suppress(Exception):
+            _warm_fast()
 
-        arm = RRArm(l1=500.0, l2=500.0)
-        line = LinePath((-50.0, 300.0), (50.0, 300.0))
-        lam0, mu0 = arm.inverse(*line.start, 1)
-        fast_summaries(arm, line, [settings_row(TrackerSettings(), lam0, mu0)])
+
+def _warm_fast() -> None:
+    """Load (or compile) the fast engine's loop, on a short line."""
+    from curvtrack.fast import fast_summaries, settings_row
+    from curvtrack.mechanisms.rr import RRArm
+    from curvtrack.paths import LinePath
+    from curvtrack.settings import TrackerSettings
+
+    arm = RRArm(l1=500.0, l2=500.0)
+    line = LinePath((-50.0, 300.0), (50.0, 300.0))
+    lam0, mu0 = arm.inverse(*line.start, 1)
+    fast_summaries(arm, line, [settings_row(TrackerSettings(), lam0, mu0)])
 
 
 def ready() -> int:

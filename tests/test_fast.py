@@ -118,3 +118,13 @@ def test_unsupported_mechanisms_and_paths_are_left_to_the_reference() -> None:
 
     assert fast.supports(ARM, PATHS["line"])
     assert not fast.supports(ARM, MyLine((0.0, 500.0), (500.0, 500.0)))
+
+
+def test_the_kernels_constants_are_the_paths() -> None:
+    from curvtrack import _kernel
+    from curvtrack.paths import base
+
+    assert _kernel.NEWTON_ITERATIONS == base._NEWTON_ITERATIONS
+    encoded = fast.encode_path(PATHS["polynomial"])
+    assert encoded.fp[_kernel.F_CONVEX] == PATHS["polynomial"].convex_margin
+    assert encoded.kb.tolist() == PATHS["polynomial"]._curvature_bounds()

@@ -488,3 +488,68 @@ def test_read_waypoints_csv_errors(tmp_path: Path, text: str, match: str) -> Non
 def test_read_waypoints_csv_missing_file(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"nope\.csv' does not exist\."):
         read_waypoints_csv(tmp_path / "nope.csv")
+
+
+# -- the convex case of the windowed search ------------------------------------------------
+def sampled_only(path: DesiredPath) -> DesiredPath:
+    """The same path with the convex case of :meth:`DesiredPath.closest` switched off."""
+    other = type(path).__new__(type(path))
+    other.__dict__.update(path.__dict__)
+    other.convex_margin = 0.0
+    return other
+
+
+@pytest.mark.parametrize("name", ["paper", "spline", "hairpin", "figure_eight"])
+def test_convex_case_gives_the_sampled_search_answer(
+    name: str, paper_path: PolynomialPath, rng: random.Random
+) -> None:
+    path = {
+        "paper": paper_path,
+        "spline": WaypointsPath([(900.0, 0.0), (700.0, 300.0), (500.0, 250.0), (300.0, 500.0)]),
+        "hairpin": hairpin(),
+        "figure_eight": figure_eight(0.4),
+    }[name]
+    robust = sampled_only(path)
+    taken = 0
+    for _ in range(400):
+        u0 = rng.uniform(path.u_start, path.u_end)
+        x, y = normal_offset(path, u0, rng.uniform(-15.0, 15.0) * path.length / 1000.0)
+        hint = u0 + rng.uniform(-3.0, 3.0) / path._speed(u0)
+        window = rng.uniform(1.0, 40.0) * path.length / 1000.0
+        hint_c = min(max(hint, path.u_start), path.u_end)
+        du = window / path._speed(hint_c)
+        lo, hi = max(path.u_start, hint_c - du), min(path.u_end, hint_c + du)
+        fast = path._newton_if_convex(x, y, hint_c, lo, hi)
+        expected = robust.closest(x, y, u_hint=hint, window=window)
+        got = path.closest(x, y, u_hint=hint, window=window)
+        if fast == fast:
+            taken += 1
+            assert got == fast
+            assert abs(got - expected) <= 1e-12 * (1.0 + abs(expected)), (x, y, hint, window)
+        else:
+            assert got == expected
+    if name in ("paper", "spline"):
+        assert taken > 200  # gentle paths: unless the minimum is outside a small window
+    else:
+        assert taken < 400  # the tight turns are left to the sampled search
+
+
+def test_convex_case_declines_on_the_hairpins_turn() -> None:
+    path = hairpin()
+    turn = path.closest(104.0, 1.0)
+    du = 3.0 / path._speed(turn)
+    assert math.isnan(path._newton_if_convex(103.0, 1.0, turn, turn - du, turn + du))
+    # Off the turn's outside, where the distance is not convex, and far inside it.
+    assert math.isnan(path._newton_if_convex(110.0, 1.0, turn, turn - du, turn + du))
+    assert math.isnan(path._newton_if_convex(60.0, 1.0, turn, turn - du, turn + du))
+
+
+@pytest.mark.parametrize("name", ["paper", "hairpin", "figure_eight"])
+def test_curvature_bounds_are_above_the_curvature(name: str, paper_path: PolynomialPath) -> None:
+    path = {"paper": paper_path, "hairpin": hairpin(), "figure_eight": figure_eight(0.0)}[name]
+    knots = path._table()[0]
+    bounds = path._curvature_bounds()
+    assert len(bounds) == len(knots) - 1
+    for k, (a, b) in enumerate(itertools.pairwise(knots)):
+        dense = max(abs(path.at(a + (b - a) * t / 16).curvature) for t in range(17))
+        assert bounds[k] >= 1.5 * dense, k

@@ -7,7 +7,7 @@ are the same bits: threshold decisions then cannot differ. ``hypot`` is CPython'
 in the last bit now and then. Python's ``min``, ``max``, ``bisect_right`` and ``x ** 3``
 (``pow``) are spelled out for the same reason.
 
-A path is a tuple ``(kind, fp, hc, hl, sk, sc, tk, tpx, tpy)`` built by
+A path is a tuple ``(kind, fp, hc, hl, sk, sc, tk, tpx, tpy, tc, kb)`` built by
 :func:`curvtrack.fast.encode_path`; a run's settings are one row of floats (``S_*``).
 """
 
@@ -20,8 +20,8 @@ from numba import njit
 
 POLYNOMIAL, CIRCLE, LINE, WAYPOINTS = 0, 1, 2, 3
 # fp: the float parameters of a path.
-F_U_START, F_U_END, F_CLOSED, F_SEGMENTS, F_SEAM = 0, 1, 2, 3, 4
-F_A = 5  # the type's own: polynomial sigma; circle cx, cy, r, theta0, dir; line x0, y0, tx, ty
+F_U_START, F_U_END, F_CLOSED, F_SEGMENTS, F_SEAM, F_CONVEX = 0, 1, 2, 3, 4, 5
+F_A = 6  # the type's own: polynomial sigma; circle cx, cy, r, theta0, dir; line x0, y0, tx, ty
 # A run's settings (angles in radians).
 (
     S_LIMIT_E,
@@ -60,12 +60,17 @@ N_SETTINGS = 17
 ) = range(12)
 N_RESULTS = 12
 OK, INITIAL_POSE, UNHANDLED = 0, 1, 2
+NEWTON_ITERATIONS = 8  # paths.base._NEWTON_ITERATIONS
 PATH_END, WORKSPACE_BOUNDARY, MAX_STEPS = 0, 1, 2
 
 _jit = njit(cache=True, nogil=True, error_model="numpy")
 #: Small helpers are inlined into their callers in numba's IR: a call that passes the path
 #: tuple costs more than the arithmetic it does.
 _inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
+#: For the hot functions of the loop, which allocate nothing (nor may anything they call):
+#: without numba's reference counting (its ``_nrt`` option), reading the path tuple's arrays
+#: costs no atomic increments and decrements, which took half of a run's time.
+_jit_borrowed = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 
 # -- numerics as CPython has them ------------------------------------------------------------
@@ -305,27 +310,27 @@ def _search(P, x, y, grid, table):  # type: ignore[no-untyped-def]
     n = len(grid)
     px = np.empty(n)
     py = np.empty(n)
-    dist = np.empty(n)
+    sq = np.empty(n)
     for k in range(n):
         if table:
             px[k], py[k] = P[7][k], P[8][k]
         else:
             px[k], py[k] = point(P, grid[k])
-        dist[k] = hypot(px[k] - x, py[k] - y)
+        sq[k] = (px[k] - x) * (px[k] - x) + (py[k] - y) * (py[k] - y)
     last = n - 1
     best_k = 0
     for k in range(1, n):
-        if dist[k] < dist[best_k]:
+        if sq[k] < sq[best_k]:
             best_k = k
-    best_u, best_d = grid[best_k], dist[best_k]
+    best_u, best_d = grid[best_k], hypot(px[best_k] - x, py[best_k] - y)
     for k in range(n):
         left, right = max(k - 1, 0), min(k + 1, last)
-        if dist[k] > dist[left] or dist[k] > dist[right]:
+        if sq[k] > sq[left] or sq[k] > sq[right]:
             continue
         spacing = _max(
             hypot(px[left] - px[k], py[left] - py[k]), hypot(px[k] - px[right], py[k] - py[right])
         )
-        if dist[k] - spacing > best_d:
+        if hypot(px[k] - x, py[k] - y) - spacing > best_d:
             continue
         u = _refine(P, x, y, grid[left], grid[k], grid[right])
         qx, qy = point(P, u)
@@ -393,14 +398,51 @@ def closest_global(P, x, y):  # type: ignore[no-untyped-def]
     return _snap_seam(P, _search(P, x, y, P[6], True))
 
 
-@_jit
-def closest_near(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
+@_jit_borrowed
+def _newton_if_convex(P, x, y, hint, lo, hi):  # type: ignore[no-untyped-def]
+    """``DesiredPath._newton_if_convex``: Newton alone where the distance is convex, else
+    NaN."""
+    tk, tc, kb = P[6], P[9], P[10]
+    last = len(tk) - 2
+    k_lo = min(_bisect_right(tk, lo) - 1, last)
+    k_hi = min(_bisect_right(tk, hi) - 1, last)
+    px, py = point(P, hint)
+    ex, ey = px - x, py - y
+    reach = math.sqrt(ex * ex + ey * ey) + (tc[k_hi + 1] - tc[k_lo])
+    kappa = kb[k_lo]
+    for k in range(k_lo + 1, k_hi + 1):
+        if kb[k] > kappa:
+            kappa = kb[k]
+    if not kappa * reach < P[1][F_CONVEX]:
+        return math.nan
+    u = hint
+    edge_tol = 1e-9 * (hi - lo)
+    for _ in range(NEWTON_ITERATIONS):
+        px, py, dx, dy, ddx, ddy, _a, _b = derivatives(P, u)
+        ex, ey = px - x, py - y
+        gp = dx * dx + dy * dy + ex * ddx + ey * ddy
+        if not gp > 0.0:
+            break
+        new = u - (ex * dx + ey * dy) / gp
+        if not lo + edge_tol < new < hi - edge_tol:
+            break
+        if abs(new - u) <= 1e-13 * (1.0 + abs(u)):
+            return new
+        u = new
+    return math.nan
+
+
+@_jit_borrowed
+def _closest_near_direct(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
+    """:func:`closest_near` where it needs no sampled search: a line or circle, or the
+    convex case (:func:`_newton_if_convex`); NaN otherwise."""
     kind, fp = P[0], P[1]
     u_start, u_end = fp[F_U_START], fp[F_U_END]
     if kind == LINE:
-        return closest_global(P, x, y)
+        along = (x - fp[F_A]) * fp[F_A + 2] + (y - fp[F_A + 1]) * fp[F_A + 3]
+        return _min(_max(along, u_start), u_end)
+    hint = _min(_max(u_hint, u_start), u_end)
     if kind == CIRCLE:
-        hint = _min(_max(u_hint, u_start), u_end)
         ex, ey = x - fp[F_A], y - fp[F_A + 1]
         if ex == 0.0 and ey == 0.0:
             return hint
@@ -408,10 +450,31 @@ def closest_near(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
         u = fp[F_A + 4] * (math.atan2(ey, ex) - fp[F_A + 3])
         u += two_pi * round((hint - u) / two_pi)
         return _min(_max(u, u_start), u_end)
+    du = _max(window, 1e-6) / speed(P, hint)
+    lo = _max(u_start, hint - du)
+    hi = _min(u_end, hint + du)
+    return _newton_if_convex(P, x, y, hint, lo, hi)
+
+
+@_jit
+def closest_near(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
+    u = _closest_near_direct(P, x, y, u_hint, window)
+    if u == u:  # not NaN
+        return u
+    fp = P[1]
+    u_start, u_end = fp[F_U_START], fp[F_U_END]
     hint = _min(_max(u_hint, u_start), u_end)
     du = _max(window, 1e-6) / speed(P, hint)
     lo = _max(u_start, hint - du)
     hi = _min(u_end, hint + du)
+    return _closest_sampled(P, x, y, lo, hi)
+
+
+@_jit
+def _closest_sampled(P, x, y, lo, hi):  # type: ignore[no-untyped-def]
+    """The rest of :func:`closest_near`: the sampled search of the window and the walk on."""
+    fp = P[1]
+    u_start, u_end = fp[F_U_START], fp[F_U_END]
     n = max(8, math.ceil(fp[F_SEGMENTS] * (hi - lo) / (u_end - u_start)))
     grid = np.empty(n + 1)
     for k in range(n):
@@ -424,6 +487,18 @@ def closest_near(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
     if hi - u <= edge_tol and hi < u_end:
         return _descend(P, x, y, grid[n - 1], hi)
     return u
+
+
+@_jit_borrowed
+def _at(P, u):  # type: ignore[no-untyped-def]
+    """:func:`at` without reference counting, for the loop."""
+    return at(P, u)
+
+
+@_jit_borrowed
+def _speed(P, u):  # type: ignore[no-untyped-def]
+    """:func:`speed` without reference counting, for the loop."""
+    return speed(P, u)
 
 
 # -- the RR arm and its speed ratios ----------------------------------------------------------
@@ -472,8 +547,19 @@ def _position(l1, l2, lam, mu):  # type: ignore[no-untyped-def]
 
 
 @_inline
+def _pose(l1, l2, lam, mu):  # type: ignore[no-untyped-def]
+    """:func:`_position` and the second half of :func:`_partials` (``C_mu``) at once: the
+    partials' ``C_lam`` is then ``(-y, x)``, the same bits, so four sines and cosines
+    serve both."""
+    a = lam + mu
+    c12, s12 = l2 * math.cos(a), l2 * math.sin(a)
+    return l1 * math.cos(lam) + c12, l1 * math.sin(lam) + s12, -s12, c12
+
+
+@_inline
 def _partials(l1, l2, lam, mu):  # type: ignore[no-untyped-def]
-    """``C_lam`` and ``C_mu`` (the first four of ``RRArm.partials``)."""
+    """``C_lam`` and ``C_mu`` (the first four of ``RRArm.partials``); ``C_lam`` is
+    ``(-y, x)`` of :func:`_position`, the same bits."""
     c1, s1 = math.cos(lam), math.sin(lam)
     a = lam + mu
     c12, s12 = l2 * math.cos(a), l2 * math.sin(a)
@@ -523,7 +609,7 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
     lam, mu = st[S_LAM0], st[S_MU0]
     cx, cy = _position(l1, l2, lam, mu)
     u = closest_global(P, cx, cy)
-    e = at(P, u)
+    e = _at(P, u)
     err = hypot(cx - e[1], cy - e[2])
     if err > limit_e:
         out[R_STATUS] = INITIAL_POSE
@@ -531,7 +617,7 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
     branch0 = _branch(mu)
 
     driving = 1 if st[S_MU_FIRST] != 0.0 else 0  # 0: lambda, 1: mu
-    corr = np.zeros(2)
+    corr_lambda = corr_mu = 0
     switches = 0
     count = 0
     worst = 0.0
@@ -590,7 +676,10 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
                 dx, dy = p2 + r1 * p0, p3 + r1 * p1
             sign = 1.0 if dx * tcx + dy * tcy >= 0.0 else -1.0
             h = 0.0
-            corr[driving] += 1
+            if driving == 0:
+                corr_lambda += 1
+            else:
+                corr_mu += 1
             first = False
 
         # log.append
@@ -617,7 +706,7 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
 
         kappa, rate = e[5], e[6]
         if lookahead > 0.0:
-            ahead = at(P, _min(u_end, u + lookahead / speed(P, u)))
+            ahead = _at(P, _min(u_end, u + lookahead / _speed(P, u)))
             kappa = _max(abs(kappa), abs(ahead[5]))
             rate = _max(abs(rate), abs(ahead[6]))
         coarse = abs(kappa) <= st[S_CURVATURE] and (not use_rate or abs(rate) <= st[S_RATE])
@@ -635,19 +724,22 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
         lam, mu = new_lam, new_mu
         step += 1
         prev_x, prev_y = cx, cy
-        cx, cy = _position(l1, l2, lam, mu)
+        cx, cy, p2, p3 = _pose(l1, l2, lam, mu)
 
         mx, my = cx - prev_x, cy - prev_y
         moved = hypot(mx, my)
-        ahead_u = u + (mx * e[3] + my * e[4]) / speed(P, u)
+        ahead_u = u + (mx * e[3] + my * e[4]) / _speed(P, u)
         hint = _min(_max(ahead_u, u_start), u_end)
-        u = closest_near(P, cx, cy, hint, 0.25 * (moved + err) + 1.0)
-        e = at(P, u)
+        window = 0.25 * (moved + err) + 1.0
+        u = _closest_near_direct(P, cx, cy, hint, window)
+        if u != u:  # NaN: the sampled search (a call of its own keeps the loop lean)
+            u = closest_near(P, cx, cy, hint, window)
+        e = _at(P, u)
         err = hypot(cx - e[1], cy - e[2])
         if chord:
             vx, vy = cx - prev_x, cy - prev_y
         else:
-            p0, p1, p2, p3 = _partials(l1, l2, lam, mu)
+            p0, p1 = -cy, cx
             slope = r1 + r2 * h
             if driving == 0:
                 vx, vy = p0 + slope * p2, p1 + slope * p3
@@ -683,8 +775,8 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
 
     out[R_STATUS] = OK
     out[R_STEPS] = last_step
-    out[R_CORR_LAMBDA] = corr[0]
-    out[R_CORR_MU] = corr[1]
+    out[R_CORR_LAMBDA] = corr_lambda
+    out[R_CORR_MU] = corr_mu
     out[R_SWITCHES] = switches
     out[R_WORST] = worst
     out[R_SUM_SQ] = sum_sq

@@ -53,6 +53,8 @@ class FastPath(NamedTuple):
     tk: np.ndarray
     tpx: np.ndarray
     tpy: np.ndarray
+    tc: np.ndarray
+    kb: np.ndarray
 
 
 def supports(mechanism: Mechanism, path: DesiredPath) -> bool:
@@ -107,6 +109,7 @@ def _encode(path: DesiredPath) -> FastPath:
             1.0 if path.closed else 0.0,
             float(path.table_segments),
             path.seam_tolerance,
+            path.convex_margin,
             *own,
         ]
     )
@@ -116,9 +119,11 @@ def _encode(path: DesiredPath) -> FastPath:
         tk = np.array(knots)
         tpx = np.array([p[0] for p in points])
         tpy = np.array([p[1] for p in points])
+        tc = np.array(path._table()[1])
+        kb = np.array(path._curvature_bounds())
     else:
-        tk = tpx = tpy = empty1
-    return FastPath(kind, fp, hc, hl, sk, sc, tk, tpx, tpy)
+        tk = tpx = tpy = tc = kb = empty1
+    return FastPath(kind, fp, hc, hl, sk, sc, tk, tpx, tpy, tc, kb)
 
 
 def settings_row(

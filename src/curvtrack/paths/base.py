@@ -37,6 +37,8 @@ _GL5 = (
     (0.7692346550528415, 0.2393143352496832),
     (0.9530899229693320, 0.1184634425280945),
 )
+#: Newton steps the convex case of the windowed search may take before it gives up.
+_NEWTON_ITERATIONS = 8
 
 
 class PathPoint(NamedTuple):
@@ -59,6 +61,10 @@ class DesiredPath(ABC):
     #: Arc length (mm) before the end of a closed path within which a global search
     #: answers with the start: well above rounding, well below a tracking step.
     seam_tolerance: float = 1e-6
+    #: The windowed search of :meth:`closest` takes Newton's method alone when a bound on
+    #: the curvature in the window times the farthest C can be from it is below this: the
+    #: squared distance is then convex in arc length there (see :meth:`_newton_if_convex`).
+    convex_margin: float = 0.5
 
     def __init__(self, *, name: str, u_start: float, u_end: float, closed: bool = False) -> None:
         if not u_end > u_start:
@@ -70,6 +76,7 @@ class DesiredPath(ABC):
         self._knots: list[float] | None = None
         self._cumulative: list[float] | None = None
         self._knot_points: list[tuple[float, float]] | None = None
+        self._kappa_bounds: list[float] | None = None
         #: Memo of what is derived from the path alone or with a mechanism (the reachable
         #: length, the fast engine's arrays).
         self.memo: dict[Hashable, Any] = {}
@@ -175,17 +182,20 @@ class DesiredPath(ABC):
         sample wins the tie with the end sample even when C is just before the end.
         """
         pts = self._table_points() if grid is self._knots else [self.point(u) for u in grid]
-        dist = [math.hypot(px - x, py - y) for px, py in pts]
+        # Squared distances order the samples; distances are taken only where they are
+        # compared with lengths.
+        sq = [(px - x) * (px - x) + (py - y) * (py - y) for px, py in pts]
         last = len(grid) - 1
-        best_d = min(dist)
-        best_u = grid[dist.index(best_d)]
-        for k in _local_minima(dist):
+        best = sq.index(min(sq))
+        best_u = grid[best]
+        best_d = math.hypot(pts[best][0] - x, pts[best][1] - y)
+        for k in _local_minima(sq):
             left, right = max(k - 1, 0), min(k + 1, last)
             # The distance changes no faster than the arc length, and the arc between
             # samples is about the chord: a bracket farther than the best by more than its
             # spacing cannot hold a closer point.
             spacing = max(math.dist(pts[left], pts[k]), math.dist(pts[k], pts[right]))
-            if dist[k] - spacing > best_d:
+            if math.hypot(pts[k][0] - x, pts[k][1] - y) - spacing > best_d:
                 continue
             u = self._refine(x, y, grid[left], grid[k], grid[right])
             px, py = self.point(u)
@@ -199,6 +209,67 @@ class DesiredPath(ABC):
         if self._knot_points is None:
             self._knot_points = [self.point(u) for u in self._table()[0]]
         return self._knot_points
+
+    def _curvature_bounds(self) -> list[float]:
+        """A bound on ``|curvature|`` over each table segment (computed once).
+
+        Sampled, with a margin: twice the largest ``|curvature|`` at the segment's ends and
+        midpoint plus the largest ``|d curvature / ds|`` there times half the segment's
+        arc length. The table is fine enough that the curvature varies little within a
+        segment, so this is several times the true maximum; where the curvature is not
+        finite (a cusp) the bound is infinite and the robust search is used.
+        """
+        if self._kappa_bounds is None:
+            knots, cumulative = self._table()
+            ends = [self.at(u) for u in knots]
+            bounds = []
+            for k, (a, b) in enumerate(itertools.pairwise(knots)):
+                samples = (ends[k], self.at(0.5 * (a + b)), ends[k + 1])
+                kappa = max(abs(p.curvature) for p in samples)
+                rate = max(abs(p.curvature_rate) for p in samples)
+                bound = 2.0 * (kappa + rate * 0.5 * (cumulative[k + 1] - cumulative[k]))
+                bounds.append(bound if math.isfinite(bound) else math.inf)
+            self._kappa_bounds = bounds
+        return self._kappa_bounds
+
+    def _newton_if_convex(self, x: float, y: float, hint: float, lo: float, hi: float) -> float:
+        """The closest point in ``[lo, hi]`` by Newton's method alone, when that is sure to
+        be the one the sampled search finds; NaN when it is not.
+
+        The squared distance ``f(s) = |p(s) - C|^2 / 2`` has ``f'' = 1 - kappa n . (C - p)``
+        in arc length ``s``, and in the window ``|C - p(s)|`` is at most the distance from
+        the hint plus the window's arc length. When the curvature bound of the table
+        segments the window touches times that is below ``convex_margin``, ``f`` is convex
+        there with one minimum, which Newton's method from the hint finds; the sampled
+        search ends in Newton's method at the same root, so the two agree to rounding. When
+        Newton does not converge within a few steps or leaves the window (the minimum may be
+        on or beyond its edge), the sampled search answers.
+        """
+        knots, cumulative = self._table()
+        bounds = self._curvature_bounds()
+        last = len(knots) - 2
+        k_lo = min(bisect.bisect_right(knots, lo) - 1, last)
+        k_hi = min(bisect.bisect_right(knots, hi) - 1, last)
+        px, py = self.point(hint)
+        ex, ey = px - x, py - y
+        reach = math.sqrt(ex * ex + ey * ey) + (cumulative[k_hi + 1] - cumulative[k_lo])
+        if not max(bounds[k_lo : k_hi + 1]) * reach < self.convex_margin:
+            return math.nan
+        u = hint
+        edge_tol = 1e-9 * (hi - lo)
+        for _ in range(_NEWTON_ITERATIONS):
+            px, py, dx, dy, ddx, ddy, _, _ = self.derivatives(u)
+            ex, ey = px - x, py - y
+            gp = dx * dx + dy * dy + ex * ddx + ey * ddy
+            if not gp > 0.0:
+                break
+            new = u - (ex * dx + ey * dy) / gp
+            if not lo + edge_tol < new < hi - edge_tol:
+                break
+            if abs(new - u) <= 1e-13 * (1.0 + abs(u)):
+                return new
+            u = new
+        return math.nan
 
     def _descend(self, x: float, y: float, inner: float, edge: float) -> float:
         """Follow the distance downhill from ``edge`` onwards, away from ``inner``.
@@ -257,6 +328,9 @@ class DesiredPath(ABC):
         du = max(window, 1e-6) / self._speed(hint)
         lo = max(self.u_start, hint - du)
         hi = min(self.u_end, hint + du)
+        u = self._newton_if_convex(x, y, hint, lo, hi)
+        if u == u:  # not NaN
+            return u
         # No coarser than the table, whose resolution the global search relies on.
         n = max(8, math.ceil(self.table_segments * (hi - lo) / (self.u_end - self.u_start)))
         grid = [lo + (hi - lo) * k / n for k in range(n)] + [hi]

@@ -553,3 +553,9 @@ def test_curvature_bounds_are_above_the_curvature(name: str, paper_path: Polynom
     for k, (a, b) in enumerate(itertools.pairwise(knots)):
         dense = max(abs(path.at(a + (b - a) * t / 16).curvature) for t in range(17))
         assert bounds[k] >= 1.5 * dense, k
+
+
+def test_polynomial_speed_is_the_bases(paper_path: PolynomialPath, rng: random.Random) -> None:
+    for _ in range(500):
+        u = rng.uniform(paper_path.u_start, paper_path.u_end)
+        assert paper_path._speed(u) == DesiredPath._speed(paper_path, u)

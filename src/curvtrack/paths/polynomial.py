@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from curvtrack.paths.base import DesiredPath
@@ -63,6 +64,11 @@ class PolynomialPath(DesiredPath):
     def point(self, u: float) -> tuple[float, float]:
         x = self.sigma * u
         return x, _horner(self._horner[0], x)
+
+    def _speed(self, u: float) -> float:
+        # The base class's hypot of (x', y'), with y' alone evaluated.
+        s = self.sigma
+        return math.hypot(s, s * _horner(self._horner[1], s * u))
 
     @property
     def x_range(self) -> tuple[float, float]:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -67,6 +66,37 @@ def _sweep_rate(
     return runs / (time.perf_counter() - start)
 
 
+_MEMORY_SCRIPT = """
+import json, resource, sys
+from pathlib import Path
+from curvtrack.bench import _sweep_rate
+from curvtrack.sweep import engine
+if __name__ == "__main__":
+    _sweep_rate(Path(sys.argv[1]), None, int(sys.argv[2]), Path(sys.argv[3]))
+    # Each worker's own peak (a child's RUSAGE_CHILDREN figure would include the memory
+    # of the parent it was forked from).
+    pools = list(engine._POOL.values())  # none when the sweep ran in process
+    workers = [p.submit(resource.getrusage, resource.RUSAGE_SELF) for p in pools * 16]
+    worker = max((f.result().ru_maxrss for f in workers), default=0)
+    print(json.dumps([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, worker]))
+"""
+
+
+def _sweep_memory(base: Path, runs: int, folder: Path) -> dict[str, Any]:
+    """The peak resident memory of a sweep of ``runs`` in a process of its own, as
+    ``curvtrack sweep`` runs it: the parent's and the largest worker's."""
+    script = folder / "memory.py"
+    script.write_text(_MEMORY_SCRIPT)
+    done = subprocess.run(
+        [sys.executable, str(script), str(base), str(runs), str(folder / "memory")],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    parent, worker = json.loads(done.stdout.strip().splitlines()[-1])
+    return {"runs": runs, "parent": parent / 1024, "largest_worker": worker / 1024}
+
+
 def _sine_path(folder: Path) -> Path:
     """The waypoint path of ``configs/paths/sine.yaml``, written where the benchmark runs:
     30 points of y = 500 + 100 sin(2 pi (x - 100) / 600) mm, x from 100 to 700 mm."""
@@ -116,7 +146,8 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         close_pool()
         result["sweep_runs_per_s"] = {
             "runs": big,
-            "includes": "a new worker pool, expansion, the runs, the parts and the tables",
+            "includes": "a new worker pool (or none, when in process is faster), expansion, the "
+            "runs, the parts and the tables",
             "paper": _sweep_rate(base, None, big, folder),
             "waypoints": _sweep_rate(base, _sine_path(folder), big, folder),
         }
@@ -129,14 +160,8 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
             "includes": "expansion, the runs, the parts and the tables, on a warm pool",
             "shape": _shape(rates),
         }
-        close_pool()  # its workers exit, so their peak memory is counted below
-        peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        peak_children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        result["peak_memory_mb"] = {
-            "runs": sizes[-1],
-            "parent": peak_self / 1024,
-            "largest_worker": peak_children / 1024,
-        }
+        close_pool()
+        result["peak_memory_mb"] = _sweep_memory(base, sizes[-1], folder)
 
         processes = 3 if quick else 20
         start = time.perf_counter()
@@ -189,7 +214,7 @@ def format_bench(result: dict[str, Any]) -> str:
         + ("  (quick mode: smaller samples)" if result["quick"] else ""),
         f"one run of the paper's example: reference {one['reference']:.3f} ms, "
         f"fast {one['fast']:.3f} ms",
-        f"sweep of {sw['runs']} random runs, all cores, end to end with a new pool: "
+        f"sweep of {sw['runs']} random runs, end to end as `curvtrack sweep` runs it: "
         f"paper path {sw['paper']:.0f} runs/s, waypoint path {sw['waypoints']:.0f} runs/s",
         f"worker pool start-up: {result['pool_startup_s']:.2f} s",
         "scaling, on a warm pool: "
@@ -198,7 +223,11 @@ def format_bench(result: dict[str, Any]) -> str:
         )
         + f" ({sc['shape']})",
         f"peak memory of the {mem['runs']}-run sweep: parent {mem['parent']:.0f} MB, "
-        f"largest worker {mem['largest_worker']:.0f} MB",
+        + (
+            f"largest worker {mem['largest_worker']:.0f} MB"
+            if mem["largest_worker"]
+            else "no workers (it ran in process)"
+        ),
         f"1000 runs as a shell loop of `curvtrack track`: {loop['seconds']:.0f} s "
         f"(extrapolated from {loop['processes_timed']} processes) against "
         f"{loop['sweep_seconds']:.2f} s "

@@ -128,3 +128,55 @@ def test_the_kernels_constants_are_the_paths() -> None:
     encoded = fast.encode_path(PATHS["polynomial"])
     assert encoded.fp[_kernel.F_CONVEX] == PATHS["polynomial"].convex_margin
     assert encoded.kb.tolist() == PATHS["polynomial"]._curvature_bounds()
+
+
+def test_the_kernels_arc_length_is_the_paths() -> None:
+    from curvtrack import _kernel
+
+    rng = random.Random("arc-length")
+    for name, path in PATHS.items():
+        encoded = fast.encode_path(path)
+        span = path.u_end - path.u_start
+        knots = path._table()[0]
+        us = [path.u_start, path.u_end, path.u_start - 1.0, path.u_end + 1.0, *knots[::7]]
+        us += [path.u_start + span * rng.random() for _ in range(500)]
+        for u in us:
+            assert _kernel.arc_length(encoded, u) == path.arc_length(u), (name, u)
+
+
+@pytest.mark.parametrize("name", list(PATHS))
+def test_fast_summaries_are_build_summarys_to_the_last_bit(name: str) -> None:
+    """The traversed length the loop integrates is the one ``build_summary`` would."""
+    from curvtrack import _kernel as k
+    from curvtrack.results import build_summary
+    from curvtrack.tracker import reachable_length
+
+    path = PATHS[name]
+    rng = random.Random(f"bits-{name}")
+    rows = [fast.settings_row(_random_settings(rng), *_start(path, rng)) for _ in range(100)]
+    out, _ = fast._run(ARM, path, rows, 0)
+    summaries = fast.fast_summaries(ARM, path, rows)
+    checked = 0
+    for row, r, summary in zip(rows, out.tolist(), summaries, strict=True):
+        if summary is None:
+            continue
+        expected = build_summary(
+            path=path,
+            position_error_limit=row[k.S_LIMIT_E],
+            reachable_length=reachable_length(path, ARM),
+            steps=int(r[k.R_STEPS]),
+            corrections_lambda=int(r[k.R_CORR_LAMBDA]),
+            corrections_mu=int(r[k.R_CORR_MU]),
+            switches=int(r[k.R_SWITCHES]),
+            max_position_error=r[k.R_WORST],
+            sum_sq_position_error=r[k.R_SUM_SQ],
+            logged=int(r[k.R_COUNT]),
+            max_abs_tangential_error=r[k.R_MAX_THETA],
+            u_first=r[k.R_U_FIRST],
+            u_last=r[k.R_U_LAST],
+            termination=summary.termination,
+        )
+        assert summary.traversed_length == expected.traversed_length
+        assert summary == expected
+        checked += 1
+    assert checked >= 50

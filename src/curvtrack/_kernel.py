@@ -14,9 +14,12 @@ A path is a tuple ``(kind, fp, hc, hl, sk, sc, tk, tpx, tpy, tc, kb)`` built by
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 from numba import njit
+
+from curvtrack.paths.base import _GL5
 
 POLYNOMIAL, CIRCLE, LINE, WAYPOINTS = 0, 1, 2, 3
 # fp: the float parameters of a path.
@@ -57,11 +60,17 @@ N_SETTINGS = 17
     R_U_FIRST,
     R_U_LAST,
     R_TERMINATION,
-) = range(12)
-N_RESULTS = 12
+    R_TRAVERSED,
+) = range(13)
+N_RESULTS = 13
 OK, INITIAL_POSE, UNHANDLED = 0, 1, 2
 NEWTON_ITERATIONS = 8  # paths.base._NEWTON_ITERATIONS
 PATH_END, WORKSPACE_BOUNDARY, MAX_STEPS = 0, 1, 2
+#: ``DesiredPath.arc_length``'s 5-point rule, and how this Python's ``sum`` adds floats:
+#: from 3.12 on with Neumaier's compensation, before that one addition at a time.
+GL5_T = tuple(t for t, _ in _GL5)
+GL5_W = tuple(w for _, w in _GL5)
+COMPENSATED_SUM = sys.version_info >= (3, 12)
 
 _jit = njit(cache=True, nogil=True, error_model="numpy")
 #: Small helpers are inlined into their callers in numba's IR: a call that passes the path
@@ -282,6 +291,38 @@ def speed(P, u):  # type: ignore[no-untyped-def]
         return 1.0
     d = derivatives(P, u)
     return hypot(d[2], d[3])
+
+
+@_inline
+def arc_length(P, u):  # type: ignore[no-untyped-def]
+    """``DesiredPath.arc_length`` (and the circle's and line's own)."""
+    kind, fp = P[0], P[1]
+    u = _min(_max(u, fp[F_U_START]), fp[F_U_END])
+    if kind == CIRCLE:
+        return fp[F_A + 2] * u
+    if kind == LINE:
+        return u
+    tk, tc = P[6], P[9]
+    k = min(_bisect_right(tk, u) - 1, len(tk) - 2)
+    a = tk[k]
+    h = u - a
+    # sum(w * speed(a + h * t) for t, w in _GL5), as CPython's sum adds floats
+    total = 0.0
+    c = 0.0
+    for i in range(len(GL5_T)):
+        x = GL5_W[i] * speed(P, a + h * GL5_T[i])
+        if COMPENSATED_SUM:
+            t = total + x
+            if abs(total) >= abs(x):
+                c += (total - t) + x
+            else:
+                c += (x - t) + total
+            total = t
+        else:
+            total += x
+    if COMPENSATED_SUM and c != 0.0 and math.isfinite(c):
+        total += c
+    return tc[k] + h * total
 
 
 @_jit
@@ -785,6 +826,7 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
     out[R_U_FIRST] = u_first
     out[R_U_LAST] = u_last
     out[R_TERMINATION] = termination
+    out[R_TRAVERSED] = arc_length(P, u_last) - arc_length(P, u_first)
 
 
 @_jit

@@ -205,6 +205,7 @@ def _summaries(
                 u_first=r[k.R_U_FIRST],
                 u_last=r[k.R_U_LAST],
                 termination=str(_TERMINATIONS[int(r[k.R_TERMINATION])]),
+                traversed_length=r[k.R_TRAVERSED],
             )
         )
     return found

@@ -145,11 +145,20 @@ def build_summary(
     u_first: float,
     u_last: float,
     termination: str,
+    traversed_length: float | None = None,
 ) -> TrackSummary:
     """The summary of a run from the figures both engines keep (angles in radians): the
-    one place where they become the metrics."""
+    one place where they become the metrics.
+
+    ``traversed_length``, when given, is ``path.arc_length(u_last) - path.arc_length(u_first)``
+    as the caller computed it with the same arithmetic (the fast engine, in its loop).
+    """
     worst, limit, reach = max_position_error, position_error_limit, reachable_length
-    traversed = path.arc_length(u_last) - path.arc_length(u_first)
+    traversed = (
+        path.arc_length(u_last) - path.arc_length(u_first)
+        if traversed_length is None
+        else traversed_length
+    )
     return TrackSummary(
         steps=steps,
         corrections=corrections_lambda + corrections_mu,

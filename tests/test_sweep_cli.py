@@ -215,12 +215,16 @@ def _wait_for_parts(proc: subprocess.Popen[bytes], out: Path, more_than: int) ->
 
 
 def test_resume_after_sigint_and_sigkill(tmp_path: Path, write_study: Callable[..., Path]) -> None:
-    """A few thousand short runs, interrupted twice: nothing lost, nothing computed twice."""
+    """Twenty thousand short runs, interrupted twice: nothing lost, nothing computed twice.
+
+    The sweep must run long enough to be interrupted twice: at several thousand runs a
+    second, a few thousand would finish first.
+    """
     study = write_study(
         """
         name: resume
         base: {configs}/paper_table1.yaml
-        design: {{type: random, samples: 3000, seed: 5}}
+        design: {{type: random, samples: 20000, seed: 5}}
         parameters:
           tracker.position_error_limit: {{low: 3.0, high: 12.0}}
           tracker.theta_gain: {{low: 0.2, high: 0.9}}
@@ -228,38 +232,51 @@ def test_resume_after_sigint_and_sigkill(tmp_path: Path, write_study: Callable[.
         """,
     )
     out = tmp_path / "out"
+    started: list[subprocess.Popen[bytes]] = []
+    try:
+        _interrupt_kill_resume(study, out, started)
+    finally:  # a failed assertion must not leave a sweep running or its pipe open
+        for proc in started:
+            if proc.poll() is None:
+                proc.kill()
+            proc.communicate()
 
+
+def _interrupt_kill_resume(study: Path, out: Path, started: list[subprocess.Popen[bytes]]) -> None:
     proc = _start(study, out)
-    _wait_for_parts(proc, out, more_than=3)
+    started.append(proc)
+    _wait_for_parts(proc, out, more_than=1)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert b"Traceback" not in err
     after_int = _parts(out)
     done_int = _ids(after_int)
-    assert 0 < len(done_int) < 3000
+    assert 0 < len(done_int) < 20000
     # Ctrl-C still leaves the consolidated table of what was done.
     table = pd.read_parquet(out / "results.parquet")
     assert int((table["status"] == "ok").sum()) == len(set(done_int))
 
     proc = _start(study, out)
-    _wait_for_parts(proc, out, more_than=len(after_int) + 2)
+    started.append(proc)
+    _wait_for_parts(proc, out, more_than=len(after_int) + 1)
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=60)  # the workers notice and exit, closing the pipe
     after_kill = _parts(out)
     assert set(after_int) <= set(after_kill)
 
     proc = _start(study, out)
+    started.append(proc)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     final = _parts(out)
     ids = _ids(final)
-    assert len(ids) == 3000
-    assert len(set(ids)) == 3000  # no run computed twice
+    assert len(ids) == 20000
+    assert len(set(ids)) == 20000  # no run computed twice
     # The parts written before each interruption are untouched.
     assert set(after_kill) <= set(final)
     table = pd.read_parquet(out / "results.parquet")
-    assert len(table) == 3000
+    assert len(table) == 20000
     assert table["run_id"].is_unique
     assert (table["status"] == "ok").all()
     manifest = json.loads((out / "manifest.json").read_text())

@@ -208,7 +208,6 @@ def test_circle_with_5mm_meets_the_limit_where_the_paper_settings_do_not(
     write_study: Callable[..., Path], tmp_path: Path
 ) -> None:
     from curvtrack.tune.engine import Tuner
-    from curvtrack.tune.report import default_summaries
 
     study = tuned(
         write_study,
@@ -217,7 +216,7 @@ def test_circle_with_5mm_meets_the_limit_where_the_paper_settings_do_not(
         paths="paths: [{configs}/paths/circle.yaml]\n",
     )
     outcome = tune(study, out=tmp_path / "o", plot=False)
-    ((_, paper, _),) = default_summaries(Tuner(load_study(study), out=tmp_path / "o"))
+    ((_, paper, _),) = Tuner(load_study(study), out=tmp_path / "o").base_summaries
     assert paper.max_position_error > 5.0  # the paper's settings miss the limit here
     row = outcome.trials[outcome.trials["trial"] == outcome.chosen].iloc[0]
     assert row["max_position_error"] <= 5.0

@@ -323,7 +323,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _run_tune(study: object, args: argparse.Namespace) -> int:
     from curvtrack.sweep.study import Study
     from curvtrack.tune import tune
-    from curvtrack.tune.engine import Tuner
     from curvtrack.tune.report import summary_text
 
     assert isinstance(study, Study)
@@ -337,7 +336,7 @@ def _run_tune(study: object, args: argparse.Namespace) -> int:
         plot=args.plot,
         progress=sys.stderr.isatty(),
     )
-    print(summary_text(outcome, Tuner(study, out=out, storage=args.storage)))
+    print(summary_text(outcome, outcome.tuner))
     print(f"outputs: {out}")
     return 0
 

@@ -43,9 +43,7 @@ def tune(
             f"`trials >= 1` and `workers >= 1` must hold, but got ({count=}, {workers=})."
         )
     try:
-        told = run_workers(
-            study, out=folder, storage=storage, trials=count, workers=workers, progress=progress
-        )
+        told = run_workers(tuner, trials=count, workers=workers, progress=progress)
     except KeyboardInterrupt:
         # Every trial told so far is in the storage; write the outputs of those, then stop.
         write_outputs(collect(tuner), tuner, plot=False)

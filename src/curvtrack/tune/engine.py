@@ -12,6 +12,7 @@ running the command again resumes it, and several worker processes can share it.
 
 from __future__ import annotations
 
+import functools
 import math
 import os  # noqa: F401
 import warnings
@@ -32,6 +33,8 @@ from curvtrack.tune.spec import Aggregate, TuneSpec, parse_tune
 if TYPE_CHECKING:
     import optuna
     import pandas as pd
+
+    from curvtrack.results import TrackSummary
 
 __all__ = ["TrialRecord", "TuneOutcome", "Tuner", "distributions_of", "open_storage"]
 
@@ -105,6 +108,22 @@ class Tuner:
         if not stored.empty:
             for row in stored.to_dict("records"):
                 self._cache.setdefault(str(row["run_id"]), _metrics_only(_str_keys(row)))
+
+    @functools.cached_property
+    def base_summaries(self) -> list[tuple[str, TrackSummary | None, str]]:
+        """The base config's own settings (the paper's, for the shipped configs) on each
+        path: the summary, or None and why it failed. Computed once, for the printed
+        comparison and the figures alike."""
+        from curvtrack.config import run_track
+
+        out: list[tuple[str, TrackSummary | None, str]] = []
+        for path_name, path in self.study.paths:
+            raw = self.study.config_for({}, path)
+            try:
+                out.append((path_name, run_track(config_from_dict(raw)).summary, ""))
+            except (ConfigError, ValueError, ArithmeticError) as exc:
+                out.append((path_name, None, str(exc)))
+        return out
 
     # -- evaluation --------------------------------------------------------------------------
     def configs(
@@ -265,15 +284,15 @@ def _worker(study: Study, out: Path, storage: str | None, trials: int, seed_offs
     return Tuner(study, out=out, storage=storage).run(trials, seed_offset=seed_offset)
 
 
-def run_workers(
-    study: Study, *, out: Path, storage: str | None, trials: int, workers: int, progress: bool
-) -> int:
-    """Run ``trials`` trials: here when ``workers`` is 1, else in that many processes that
-    share the storage. Each worker's sampler is seeded apart, so they do not propose alike."""
+def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> int:
+    """Run ``trials`` trials: with ``tuner`` here when ``workers`` is 1, else in that many
+    processes that share its storage. Each worker's sampler is seeded apart, so they do not
+    propose alike."""
     if workers == 1:
-        return Tuner(study, out=out, storage=storage).run(trials, progress=progress)
+        return tuner.run(trials, progress=progress)
     shares = [trials // workers + (1 if k < trials % workers else 0) for k in range(workers)]
-    Tuner(study, out=out, storage=storage).optuna_study()  # create it once, before the race
+    tuner.optuna_study()  # create it once, before the race
+    study, out, storage = tuner.study, tuner.out, tuner.storage_arg
     ctx = get_context("spawn")
     with ctx.Pool(workers) as pool:
         results = [
@@ -296,3 +315,4 @@ class TuneOutcome:
     pareto: pd.DataFrame | None
     out: Path
     told: int
+    tuner: Tuner

@@ -227,7 +227,6 @@ def write_tune_figures(
     dpi: int = 150,
 ) -> list[Path]:
     from curvtrack.sweep.report import RunRef, write_overlay
-    from curvtrack.tune.report import default_summaries
 
     out = outcome.out
     written = []
@@ -235,7 +234,7 @@ def write_tune_figures(
         fig = plot_history(history_data(outcome))
         fig.savefig(out / "fig_tune_history.png", dpi=dpi)
         written.append(out / "fig_tune_history.png")
-        fig = plot_tradeoff(tradeoff_data(outcome, default_summaries(tuner)))
+        fig = plot_tradeoff(tradeoff_data(outcome, tuner.base_summaries))
         fig.savefig(out / "fig_tune_pareto.png", dpi=dpi)
         written.append(out / "fig_tune_pareto.png")
     imp = importance_data(outcome, tuner)

@@ -14,9 +14,9 @@ from curvtrack.sweep.store import atomic_write_text
 from curvtrack.tune.engine import TuneOutcome, Tuner
 
 if TYPE_CHECKING:
-    from curvtrack.results import TrackSummary
+    pass
 
-__all__ = ["collect", "default_summaries", "summary_text", "write_outputs"]
+__all__ = ["collect", "summary_text", "write_outputs"]
 
 
 def collect(tuner: Tuner, told: int = 0) -> TuneOutcome:
@@ -85,6 +85,7 @@ def collect(tuner: Tuner, told: int = 0) -> TuneOutcome:
         pareto=pareto,
         out=tuner.out,
         told=told,
+        tuner=tuner,
     )
 
 
@@ -95,20 +96,6 @@ def chosen_configs(outcome: TuneOutcome, tuner: Tuner) -> list[tuple[str, dict[s
     row = outcome.per_trial[outcome.per_trial["trial"] == outcome.chosen].iloc[0]
     point = {n: _plain(row[n]) for n in tuner.dists}
     return [(path, config) for path, _, config, _ in tuner.configs(point) if config is not None]
-
-
-def default_summaries(tuner: Tuner) -> list[tuple[str, TrackSummary | None, str]]:
-    """The base config's own settings (the paper's, for the shipped configs) on each path."""
-    from curvtrack.config import ConfigError
-
-    out: list[tuple[str, TrackSummary | None, str]] = []
-    for path_name, path in tuner.study.paths:
-        raw = tuner.study.config_for({}, path)
-        try:
-            out.append((path_name, run_track(config_from_dict(raw)).summary, ""))
-        except (ConfigError, ValueError, ArithmeticError) as exc:
-            out.append((path_name, None, str(exc)))
-    return out
 
 
 def _plain(value: Any) -> Any:
@@ -203,7 +190,7 @@ def summary_text(outcome: TuneOutcome, tuner: Tuner) -> str:
         f"  {'path':<12} {'settings':<8} {'steps':>6} {'corrections':>11} "
         f"{'max error (mm)':>15} {'overshoot (%)':>14} {'coverage':>9}"
     )
-    for path_name, default, error in default_summaries(tuner):
+    for path_name, default, error in tuner.base_summaries:
         for label, s in (("chosen", chosen.get(path_name)), ("base", default)):
             if s is None:
                 lines.append(f"  {path_name:<12} {label:<8} failed: {error}")

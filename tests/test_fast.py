@@ -180,3 +180,41 @@ def test_fast_summaries_are_build_summarys_to_the_last_bit(name: str) -> None:
         assert summary == expected
         checked += 1
     assert checked >= 50
+
+
+@pytest.mark.parametrize("name", list(PATHS))
+def test_the_columns_of_many_runs_are_each_runs_summary_and_settings(name: str) -> None:
+    """The array forms a sweep uses: ``settings_matrix`` row by row is ``settings_row``,
+    and ``summary_columns`` row by row is ``fast_summaries``'s summary, to the last bit."""
+    from curvtrack import _kernel as k
+
+    path = PATHS[name]
+    rng = random.Random(f"columns-{name}")
+    lam0, mu0 = _start(path, rng)
+    settings = [_random_settings(rng) for _ in range(120)]
+    tracker = {
+        f.name: [
+            str(getattr(s, f.name)) if f.name in ENUM_KEYS else getattr(s, f.name) for s in settings
+        ]
+        for f in dataclasses.fields(TrackerSettings)
+    }
+    matrix = fast.settings_matrix(tracker, lam0, mu0)
+    rows = [fast.settings_row(s, lam0, mu0) for s in settings]
+    assert matrix.tolist() == rows
+    out = fast.run_matrix(ARM, path, matrix)
+    columns = fast.summary_columns(ARM, path, matrix, out)
+    checked = 0
+    for i, summary in enumerate(fast.fast_summaries(ARM, path, rows)):
+        if summary is None:
+            assert out[i, k.R_STATUS] != k.OK
+            continue
+        assert {key: _plain(values[i]) for key, values in columns.items()} == summary.to_dict()
+        checked += 1
+    assert checked >= 60
+
+
+ENUM_KEYS = ("initial_driving", "approach_tangent", "step_rule_measure", "tangent_estimate")
+
+
+def _plain(value: object) -> object:
+    return value.item() if isinstance(value, np.generic) else value

@@ -11,6 +11,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import pytest
@@ -214,27 +215,40 @@ def _wait_for_parts(proc: subprocess.Popen[bytes], out: Path, more_than: int) ->
         time.sleep(0.05)
 
 
-def test_resume_after_sigint_and_sigkill(tmp_path: Path, write_study: Callable[..., Path]) -> None:
-    """Twenty thousand short runs, interrupted twice: nothing lost, nothing computed twice.
+_SLOW_RUNS = {
+    # Small increments make the runs long enough (about 1,500 steps) to interrupt twice.
+    "tracker.position_error_limit": {"low": 3.0, "high": 12.0},
+    "tracker.increment_large_deg": [0.1],
+    "tracker.increment_small_deg": [0.05],
+}
 
-    The sweep must run long enough to be interrupted twice: at several thousand runs a
-    second, a few thousand would finish first.
-    """
+
+@pytest.mark.parametrize(
+    ("runs", "parameters"),
+    [
+        # Tracker values only: the fast lane, on threads of the sweep's process.
+        (20000, _SLOW_RUNS),
+        # A mechanism key too: every run validated on its own and run on worker processes.
+        (3000, {**_SLOW_RUNS, "mechanism.l2": {"low": 499.0, "high": 501.0}}),
+    ],
+    ids=["fast-lane", "worker-pool"],
+)
+def test_resume_after_sigint_and_sigkill(
+    tmp_path: Path, write_study: Callable[..., Path], runs: int, parameters: dict[str, Any]
+) -> None:
+    """A sweep interrupted twice (Ctrl-C, then SIGKILL): nothing lost, nothing computed
+    twice, on either way a sweep runs its runs."""
+    flow = json.dumps(parameters).replace("{", "{{").replace("}", "}}")  # JSON is YAML
     study = write_study(
-        """
-        name: resume
-        base: {configs}/paper_table1.yaml
-        design: {{type: random, samples: 20000, seed: 5}}
-        parameters:
-          tracker.position_error_limit: {{low: 3.0, high: 12.0}}
-          tracker.theta_gain: {{low: 0.2, high: 0.9}}
-          tracker.max_steps: [40]
-        """,
+        "name: resume\n"
+        "base: {configs}/paper_table1.yaml\n"
+        f"design: {{{{type: random, samples: {runs}, seed: 5}}}}\n"
+        f"parameters: {flow}\n"
     )
     out = tmp_path / "out"
     started: list[subprocess.Popen[bytes]] = []
     try:
-        _interrupt_kill_resume(study, out, started)
+        _interrupt_kill_resume(study, out, started, runs)
     finally:  # a failed assertion must not leave a sweep running or its pipe open
         for proc in started:
             if proc.poll() is None:
@@ -242,7 +256,9 @@ def test_resume_after_sigint_and_sigkill(tmp_path: Path, write_study: Callable[.
             proc.communicate()
 
 
-def _interrupt_kill_resume(study: Path, out: Path, started: list[subprocess.Popen[bytes]]) -> None:
+def _interrupt_kill_resume(
+    study: Path, out: Path, started: list[subprocess.Popen[bytes]], runs: int
+) -> None:
     proc = _start(study, out)
     started.append(proc)
     _wait_for_parts(proc, out, more_than=1)
@@ -252,7 +268,7 @@ def _interrupt_kill_resume(study: Path, out: Path, started: list[subprocess.Pope
     assert b"Traceback" not in err
     after_int = _parts(out)
     done_int = _ids(after_int)
-    assert 0 < len(done_int) < 20000
+    assert 0 < len(done_int) < runs
     # Ctrl-C still leaves the consolidated table of what was done.
     table = pd.read_parquet(out / "results.parquet")
     assert int((table["status"] == "ok").sum()) == len(set(done_int))
@@ -271,12 +287,12 @@ def _interrupt_kill_resume(study: Path, out: Path, started: list[subprocess.Pope
     assert proc.returncode == 0, err
     final = _parts(out)
     ids = _ids(final)
-    assert len(ids) == 20000
-    assert len(set(ids)) == 20000  # no run computed twice
+    assert len(ids) == runs
+    assert len(set(ids)) == runs  # no run computed twice
     # The parts written before each interruption are untouched.
     assert set(after_kill) <= set(final)
     table = pd.read_parquet(out / "results.parquet")
-    assert len(table) == 20000
+    assert len(table) == runs
     assert table["run_id"].is_unique
     assert (table["status"] == "ok").all()
     manifest = json.loads((out / "manifest.json").read_text())

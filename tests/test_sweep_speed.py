@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -112,7 +113,9 @@ def test_worker_rows_equal_the_reference_rows_but_for_the_engine(
         assert (
             a["config"]
             == b["config"]
-            == json.dumps(dict(batch[fast.index(a)][1]), sort_keys=True, allow_nan=True)
+            == json.dumps(
+                dict(batch[fast.index(a)][1]), sort_keys=True, separators=(",", ":"), allow_nan=True
+            )
         )
         drop = ("engine", "wall_time_s")
         assert {k: v for k, v in a.items() if k not in drop} == {
@@ -123,7 +126,7 @@ def test_worker_rows_equal_the_reference_rows_but_for_the_engine(
 def test_engine_column_and_fallback_through_a_real_parallel_sweep(
     tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """On the worker pool: a waypoint path runs on the fast engine; a setting the fast
+    """On two threads: a waypoint path runs on the fast engine; a setting the fast
     engine leaves (a boundary margin beyond the initial pose's) goes to the reference,
     which reports it, and the table says which engine gave each row."""
     monkeypatch.setenv("CURVTRACK_POOL_STARTUP_S", "0")
@@ -156,18 +159,34 @@ def test_engine_column_and_fallback_through_a_real_parallel_sweep(
 def test_a_small_study_runs_in_process_and_a_kept_pool_is_reused(
     tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    """Runs that vary a mechanism key cannot take the fast lane: they go to a worker pool
+    when it pays (five runs: not), and a kept pool is used whatever the size."""
     study = _random_study(write_study, "small", 5, "theta_gain: {{low: 0.2, high: 0.9}}")
+    arms = load_study(
+        write_study(
+            """
+            name: arms
+            base: {configs}/paper_table1.yaml
+            design: {{type: random, samples: 5, seed: 1}}
+            parameters: {{mechanism.l2: {{low: 490.0, high: 510.0}}}}
+            """
+        )
+    )
     engine_module.close_pool()
     monkeypatch.delenv("CURVTRACK_POOL_STARTUP_S", raising=False)
-    run_study(study, workers=2, out=tmp_path / "a", progress=False)
+    run_study(arms, workers=2, out=tmp_path / "a", progress=False)
     assert not engine_module._POOL  # five runs: no pool started
     monkeypatch.setenv("CURVTRACK_POOL_STARTUP_S", "0")
-    run_study(study, workers=2, out=tmp_path / "b", progress=False)
+    fast_lane = run_study(study, workers=2, out=tmp_path / "lane", progress=False)
+    assert not engine_module._POOL  # tracker values only: threads of this process
+    assert set(fast_lane.table["engine"]) == {"fast"}
+    run_study(arms, workers=2, out=tmp_path / "b", progress=False)
     kept = engine_module._POOL[(2, "fast")]
     monkeypatch.delenv("CURVTRACK_POOL_STARTUP_S")
-    again = run_study(study, workers=2, out=tmp_path / "c", progress=False)
+    again = run_study(arms, workers=2, out=tmp_path / "c", progress=False)
     assert engine_module._POOL[(2, "fast")] is kept  # a kept pool is used, even for five
     assert again.computed == 5
+    assert set(again.table["engine"]) == {"fast"}
     engine_module.close_pool()
     assert not engine_module._POOL
 
@@ -187,3 +206,44 @@ def test_store_keeps_rows_with_different_keys_and_types(tmp_path: Path) -> None:
     assert frame.loc["d", "x"] == 1
     assert frame.loc["e", "x"] == 2.5
     assert store.done_ids() == {"a", "b", "c", "d", "e"}
+
+
+def test_valid_settings_is_tracker_settings_check_by_check() -> None:
+    """Brute force: random tables with values on both sides of every check (and NaN, inf)
+    are accepted row for row exactly where ``TrackerSettings`` accepts them."""
+    import dataclasses
+    import random
+
+    from curvtrack.settings import TrackerSettings, valid_settings
+
+    rng = random.Random(11)
+    floats = [-1.0, 0.0, 1e-9, 0.5, 2.0, 7.5, math.inf, math.nan]
+    defaults = TrackerSettings()
+    rows = []
+    for _ in range(3000):
+        row = {}
+        for f in dataclasses.fields(TrackerSettings):
+            value = getattr(defaults, f.name)
+            if rng.random() < 0.08:
+                if f.name == "max_steps":
+                    value = rng.choice([-3, 0, 1, 40])
+                elif isinstance(value, float):
+                    value = rng.choice(floats)
+                else:
+                    value = rng.choice([str(value), "bogus"])
+            row[f.name] = str(value) if f.name in _ENUMS else value
+        rows.append(row)
+    columns = {key: [row[key] for row in rows] for key in rows[0]}
+    expected = []
+    for row in rows:
+        try:
+            TrackerSettings(**row)
+        except ValueError:
+            expected.append(False)
+        else:
+            expected.append(True)
+    assert 300 < sum(expected) < 2700  # both outcomes well represented
+    assert valid_settings(columns).tolist() == expected
+
+
+_ENUMS = ("initial_driving", "approach_tangent", "step_rule_measure", "tangent_estimate")

@@ -33,6 +33,7 @@ import dataclasses
 import enum
 import functools
 import importlib
+import json
 import math
 import re
 import typing
@@ -80,6 +81,7 @@ __all__ = [
     "build_path",
     "build_run",
     "config_from_dict",
+    "config_text",
     "load_path_config",
     "load_track_config",
     "packaged_config",
@@ -166,18 +168,34 @@ class _YamlLoader(yaml.SafeLoader):
                     key_node.start_mark,
                 )
             seen[key] = key_node.start_mark.line + 1
-        return super().construct_mapping(node, deep=deep)
+        return yaml.constructor.SafeConstructor.construct_mapping(self, node, deep=deep)
 
 
-_YamlLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."),
-)
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+_YamlLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
+
+#: The same loader on libyaml's parser, where PyYAML has it: several times faster on the
+#: documents it accepts. A document it rejects is parsed again by :class:`_YamlLoader`,
+#: whose error messages the user sees whatever the installation.
+_FastYamlLoader: type | None = None
+if getattr(yaml, "__with_libyaml__", False):
+
+    class _CYamlLoader(yaml.CSafeLoader):
+        construct_mapping = _YamlLoader.construct_mapping
+
+    _CYamlLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789.")
+    )
+    _FastYamlLoader = _CYamlLoader
 
 
 def _parse_yaml(text: str, where: str) -> object:
     """Parse one YAML document; errors are :class:`ConfigError` keyed by ``where``."""
+    if _FastYamlLoader is not None:
+        try:
+            return yaml.load(text, Loader=_FastYamlLoader)  # a CSafeLoader subclass
+        except yaml.YAMLError:
+            pass  # the message comes from the pure-Python parser, below
     try:
         return yaml.load(text, Loader=_YamlLoader)  # a SafeLoader subclass
     except yaml.MarkedYAMLError as exc:
@@ -578,6 +596,12 @@ def parse_overrides(overrides: Sequence[str]) -> dict[str, object]:
             raise ConfigError(f"--set {dotted}", "given more than once")
         parsed[dotted] = _parse_yaml(raw, f"--set {dotted}") if raw.strip() else None
     return parsed
+
+
+def config_text(resolved: Any) -> str:
+    """The canonical JSON of a resolved config, or of a part of one (sorted keys, no
+    spaces): what a sweep's table keeps of each run and what its ``run_id`` hashes."""
+    return json.dumps(resolved, sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
 def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, object]) -> dict[str, Any]:

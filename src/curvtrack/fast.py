@@ -33,7 +33,10 @@ __all__ = [
     "FastPath",
     "encode_path",
     "fast_summaries",
+    "run_matrix",
+    "settings_matrix",
     "settings_row",
+    "summary_columns",
     "supports",
     "trace",
 ]
@@ -155,6 +158,85 @@ def settings_row(
         lam0,
         mu0,
     ]
+
+
+def settings_matrix(tracker: Mapping[str, Sequence[Any]], lam0: float, mu0: float) -> np.ndarray:
+    """:func:`settings_row` for many runs: ``tracker`` has one column of values a tracker
+    key (as a resolved config's tracker section has them), the rows are the runs."""
+    from curvtrack import _kernel as k
+
+    n = len(tracker["position_error_limit"])
+    out = np.empty((n, k.N_SETTINGS))
+
+    def choice(key: str, value: str) -> list[float]:
+        return [1.0 if str(v) == value else 0.0 for v in tracker[key]]
+
+    out[:, k.S_LIMIT_E] = tracker["position_error_limit"]
+    out[:, k.S_LIMIT_T] = list(map(math.radians, tracker["tangential_error_limit_deg"]))
+    out[:, k.S_SPEED_RATIO] = tracker["speed_ratio_limit"]
+    out[:, k.S_BIG] = list(map(math.radians, tracker["increment_large_deg"]))
+    out[:, k.S_SMALL] = list(map(math.radians, tracker["increment_small_deg"]))
+    out[:, k.S_CURVATURE] = tracker["curvature_limit"]
+    out[:, k.S_RATE] = tracker["curvature_rate_limit"]
+    out[:, k.S_GAIN] = tracker["theta_gain"]
+    out[:, k.S_MAX_STEPS] = tracker["max_steps"]
+    out[:, k.S_MU_FIRST] = choice("initial_driving", "mu")
+    out[:, k.S_KEEP_CURRENT] = choice("approach_tangent", "current")
+    out[:, k.S_USE_RATE] = choice("step_rule_measure", "geometric")
+    out[:, k.S_LOOKAHEAD] = tracker["step_rule_lookahead"]
+    out[:, k.S_CHORD] = choice("tangent_estimate", "chord")
+    out[:, k.S_BOUNDARY] = tracker["boundary_margin"]
+    out[:, k.S_LAM0] = lam0
+    out[:, k.S_MU0] = mu0
+    return out
+
+
+def run_matrix(arm: RRArm, path: DesiredPath, settings: np.ndarray) -> np.ndarray:
+    """The compiled loop on every row of a :func:`settings_matrix`: one row of outcomes a
+    run (``_kernel.R_*``). It holds no lock, so threads run it in parallel."""
+    from curvtrack import _kernel as k
+
+    out = np.zeros((len(settings), k.N_RESULTS))
+    k.track_many(encode_path(path), float(arm.l1), float(arm.l2), settings, out, _NO_TRACE)
+    return out
+
+
+_NO_TRACE = np.zeros((0, 4))
+
+
+def summary_columns(
+    arm: RRArm, path: DesiredPath, settings: np.ndarray, out: np.ndarray
+) -> dict[str, Any]:
+    """The summaries of :func:`run_matrix`'s runs, one array a
+    :class:`~curvtrack.results.TrackSummary` field; only meaningful for the rows whose
+    status is ``OK`` (the others are left to the reference)."""
+    names = [str(t) for t in _TERMINATIONS]
+    # A run left to the reference logged nothing: its row divides by zero, and is not used.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _summary_columns(arm, path, settings, out, names)
+
+
+def _summary_columns(
+    arm: RRArm, path: DesiredPath, settings: np.ndarray, out: np.ndarray, names: list[str]
+) -> dict[str, Any]:
+    from curvtrack import _kernel as k
+    from curvtrack.results import build_summary_columns
+
+    return build_summary_columns(
+        path_length=path.length,
+        reachable_length=reachable_length(path, arm),
+        position_error_limit=settings[:, k.S_LIMIT_E],
+        steps=out[:, k.R_STEPS],
+        corrections_lambda=out[:, k.R_CORR_LAMBDA],
+        corrections_mu=out[:, k.R_CORR_MU],
+        switches=out[:, k.R_SWITCHES],
+        max_position_error=out[:, k.R_WORST],
+        sum_sq_position_error=out[:, k.R_SUM_SQ],
+        logged=out[:, k.R_COUNT],
+        max_abs_tangential_error=out[:, k.R_MAX_THETA],
+        termination=[names[int(t)] for t in out[:, k.R_TERMINATION].tolist()],
+        traversed_length=out[:, k.R_TRAVERSED],
+    )
 
 
 def _run(

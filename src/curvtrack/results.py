@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 from curvtrack.settings import Driving, TrackerSettings
 
 if TYPE_CHECKING:
+    import numpy as np
     import pandas as pd
     from matplotlib.figure import Figure
 
@@ -175,6 +176,56 @@ def build_summary(
         reachable_length=reach,
         traversed_length=traversed,
     )
+
+
+def build_summary_columns(
+    *,
+    path_length: float,
+    reachable_length: float,
+    position_error_limit: np.ndarray,
+    steps: np.ndarray,
+    corrections_lambda: np.ndarray,
+    corrections_mu: np.ndarray,
+    switches: np.ndarray,
+    max_position_error: np.ndarray,
+    sum_sq_position_error: np.ndarray,
+    logged: np.ndarray,
+    max_abs_tangential_error: np.ndarray,
+    termination: list[str],
+    traversed_length: np.ndarray,
+) -> dict[str, Any]:
+    """:func:`build_summary` for many runs on one path at once, one array a field: the
+    same operations in the same order (so the same bits, ``tests/test_fast.py``)."""
+    import numpy as np
+
+    worst, limit, reach = max_position_error, position_error_limit, reachable_length
+    if reach > 0.0:
+        ratio = traversed_length / reach
+        # min(1.0, x) keeps 1.0 unless x < 1.0 (also for a NaN x).
+        coverage = np.where(ratio < 1.0, ratio, 1.0)
+    else:
+        coverage = np.zeros(len(worst))
+    n = len(worst)
+    return {
+        "steps": steps.astype(np.int64),
+        "corrections": (corrections_lambda + corrections_mu).astype(np.int64),
+        "corrections_lambda": corrections_lambda.astype(np.int64),
+        "corrections_mu": corrections_mu.astype(np.int64),
+        "switches": switches.astype(np.int64),
+        "max_position_error": worst,
+        "overshoot_pct": 100.0 * (worst - limit) / limit,
+        "rms_position_error": np.sqrt(sum_sq_position_error / logged),
+        "max_tangential_error_deg": max_abs_tangential_error * _RAD_TO_DEG,
+        "coverage": coverage,
+        "termination": termination,
+        "path_length": np.full(n, path_length),
+        "reachable_length": np.full(n, reach),
+        "traversed_length": traversed_length,
+    }
+
+
+#: ``math.degrees``'s factor (CPython multiplies by 180 / pi as one double).
+_RAD_TO_DEG = 180.0 / math.pi
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from enum import StrEnum
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = [
     "ApproachTangent",
@@ -12,6 +17,7 @@ __all__ = [
     "StepRuleMeasure",
     "TangentEstimate",
     "TrackerSettings",
+    "valid_settings",
 ]
 
 
@@ -85,21 +91,11 @@ class TrackerSettings:
     boundary_margin: float = 0.1
 
     def __post_init__(self) -> None:
-        positive = (
-            "position_error_limit",
-            "tangential_error_limit_deg",
-            "speed_ratio_limit",
-            "increment_large_deg",
-            "increment_small_deg",
-            "curvature_limit",
-            "curvature_rate_limit",
-            "theta_gain",
-        )
-        for key in positive:
+        for key in _POSITIVE:
             value = getattr(self, key)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
-        for key in ("step_rule_lookahead", "boundary_margin"):
+        for key in _NON_NEGATIVE:
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"`{key} >= 0` must hold, but got {key}={value!r}.")
@@ -114,6 +110,44 @@ class TrackerSettings:
         for f in fields(self):
             if f.name in _ENUMS:
                 object.__setattr__(self, f.name, _ENUMS[f.name](getattr(self, f.name)))
+
+
+_POSITIVE = (
+    "position_error_limit",
+    "tangential_error_limit_deg",
+    "speed_ratio_limit",
+    "increment_large_deg",
+    "increment_small_deg",
+    "curvature_limit",
+    "curvature_rate_limit",
+    "theta_gain",
+)
+_NON_NEGATIVE = ("step_rule_lookahead", "boundary_margin")
+
+
+def valid_settings(columns: Mapping[str, Sequence[Any]]) -> np.ndarray:
+    """Which rows of a table of tracker values (one column a field, every field, numbers
+    of the field's type and open choices among their names) :class:`TrackerSettings`
+    accepts: its checks, a column at a time, for a sweep's many settings."""
+    import numpy as np
+
+    def column(key: str) -> np.ndarray:
+        return np.asarray(columns[key], dtype=float)
+
+    with np.errstate(invalid="ignore"):
+        ok = np.ones(len(columns["position_error_limit"]), dtype=bool)
+        for key in _POSITIVE:
+            values = column(key)
+            ok &= np.isfinite(values) & (values > 0)
+        for key in _NON_NEGATIVE:
+            values = column(key)
+            ok &= np.isfinite(values) & (values >= 0)
+        ok &= column("max_steps") >= 1
+        ok &= column("increment_small_deg") <= column("increment_large_deg")
+    for key, enum in _ENUMS.items():
+        names = {str(e.value) for e in enum}
+        ok &= np.array([str(v) in names for v in columns[key]], dtype=bool)
+    return ok
 
 
 _ENUMS: dict[str, type[StrEnum]] = {

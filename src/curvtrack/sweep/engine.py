@@ -16,7 +16,7 @@ import platform
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -28,9 +28,10 @@ import numpy as np
 import pandas as pd
 
 from curvtrack import __version__
+from curvtrack.sweep.lanes import Lane, lanes_of, run_lanes
 from curvtrack.sweep.store import ResultsStore
-from curvtrack.sweep.study import METRICS, RunSpec, Study, load_study
-from curvtrack.sweep.worker import ENGINES, ready, run_batch, start_worker
+from curvtrack.sweep.study import METRICS, Expansion, Study, load_study
+from curvtrack.sweep.worker import ENGINES, fast_setup, ready, run_batch, run_one, start_worker
 
 __all__ = [
     "POOL_STARTUP_S",
@@ -84,16 +85,14 @@ def _git_commit(folder: Path) -> str | None:
     return out.stdout.strip() or None
 
 
-def materialize(study: Study, specs: Sequence[RunSpec], stored: pd.DataFrame) -> pd.DataFrame:
+def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.DataFrame:
     """The results table of the current design: one row per run, in design order."""
     names = study.parameter_names
-    columns: dict[str, list[Any]] = {
-        "run_id": [s.run_id for s in specs],
-        "path": [s.path for s in specs],
-    }
+    points = study.points()
+    columns: dict[str, list[Any]] = {"run_id": expansion.run_ids, "path": expansion.paths}
     for name in names:
         if name not in columns:
-            columns[name] = [s.point.get(name) for s in specs]
+            columns[name] = [points[i].get(name) for i in expansion.points]
     table = pd.DataFrame(columns)
     if not stored.empty:
         # A stored value wins over the spec's, as for the path and the parameters.
@@ -108,7 +107,7 @@ def materialize(study: Study, specs: Sequence[RunSpec], stored: pd.DataFrame) ->
             table["error"] = np.nan
         if "engine" not in table:
             table["engine"] = np.nan
-        errors = np.array([s.error for s in specs], dtype=object)
+        errors = np.array(expansion.errors, dtype=object)
         table["status"] = table["status"].astype(object)
         table.loc[pending, "status"] = "pending"
         table["error"] = table["error"].astype(object)
@@ -208,13 +207,16 @@ def run_study(
 ) -> SweepOutcome:
     """Run ``study``; see :func:`run` for the arguments.
 
-    With more than one worker, a study whose runs would save less time than starting a
-    pool costs (:data:`POOL_STARTUP_S`) runs in this process, unless a pool is kept from
-    an earlier sweep; otherwise the pool starts before the study expands and stays for the
-    next sweep (:func:`close_pool` ends it).
+    The runs that vary tracker values only go to the fast engine on ``workers`` threads
+    of this process (:mod:`curvtrack.sweep.lanes`). The others (and every run, with the
+    reference engine or another ``runner``) go to worker processes in batches; with
+    more than one worker, when they would save less time than starting a pool costs
+    (:data:`POOL_STARTUP_S`) they run in this process, unless a pool is kept from an
+    earlier sweep; a pool started stays for the next sweep (:func:`close_pool` ends it).
     """
     if engine not in ENGINES:
         raise ValueError(f"`engine` must be one of {ENGINES}, but got {engine!r}.")
+    fast_lane = engine == "fast" and runner is run_batch
     if runner is run_batch:
         runner = functools.partial(run_batch, engine=engine)
     workers = default_workers() if workers is None else workers
@@ -225,51 +227,59 @@ def run_study(
     if fresh:
         store.clear()
     started = datetime.now(UTC)
-    size = len(study.points()) * len(study.paths)
-    saved = size * _PER_RUN_GUESS_S * (1.0 - 1.0 / workers)
     startup = float(os.environ.get("CURVTRACK_POOL_STARTUP_S", POOL_STARTUP_S))
-    warm = (workers, engine) in _POOL
-    use_pool = workers > 1 and (warm or saved >= startup)
-    executor = _pool(workers, engine) if use_pool else None
+    # Runs whose settings vary more than tracker values go to worker processes; start
+    # them now, while the study expands, when they will pay for themselves.
+    all_slow = not fast_lane or any(
+        not name.startswith("tracker.") for name in study.parameter_names
+    )
+    if all_slow and _use_pool(len(study.points()) * len(study.paths), workers, engine, startup):
+        _pool(workers, engine)
+    expansion = study.expand_columns()
     done = store.done_ids()
-    specs: list[RunSpec] = []
     seen: set[str] = set()
-    invalid: list[RunSpec] = []
 
-    def pending_work() -> Iterator[tuple[str, Any]]:
-        """The runs to compute, as the study expands (``specs`` fills up meanwhile)."""
-        for spec in study.iter_specs():
-            specs.append(spec)
-            if spec.run_id in done or spec.run_id in seen:
-                continue
-            seen.add(spec.run_id)
-            if spec.config is None:
-                invalid.append(spec)
-            else:
-                yield spec.run_id, spec.config
+    def new(run_id: str) -> bool:
+        if run_id in done or run_id in seen:
+            return False
+        seen.add(run_id)
+        return True
 
-    def store_invalid() -> None:
-        if invalid:
-            store.append(
-                [
-                    {
-                        "run_id": s.run_id,
-                        "status": "failed",
-                        "error": s.error,
-                        "engine": "",
-                        "wall_time_s": 0.0,
-                    }
-                    for s in invalid
-                ]
+    lanes: list[Lane] = []
+    slow: list[tuple[str, Mapping[str, Any]]] = []
+    for block in expansion.quick:
+        positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
+        lane, left = lanes_of(block, positions, fast_setup) if fast_lane else (None, positions)
+        if lane is not None:
+            lanes.append(lane)
+        slow.extend((block.run_ids[j], block.config(j)) for j in left)
+    invalid: list[dict[str, Any]] = []
+    for k, run_id in enumerate(expansion.run_ids):
+        config = expansion.configs[k]
+        if config is None and not expansion.errors[k]:
+            continue  # in a quick block
+        if not new(run_id):
+            continue
+        if config is None:
+            invalid.append(
+                {
+                    "run_id": run_id,
+                    "status": "failed",
+                    "error": expansion.errors[k],
+                    "engine": "",
+                    "wall_time_s": 0.0,
+                }
             )
-            invalid.clear()
+        else:
+            slow.append((run_id, config))
+    if invalid:
+        store.append(invalid)
 
-    work_iter = pending_work()
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 
     bar = tqdm(
-        total=max(size - len(done), 0),
+        total=len(seen) - len(invalid),
         disable=not show,
         unit="run",
         desc=study.name,
@@ -279,34 +289,29 @@ def run_study(
     interrupted = False
     batch_size = 1
     try:
-        if executor is not None:
-            # The first batches go to the pool while the rest of the study expands.
-            batch_size = _batch_size(_PER_RUN_GUESS_S, batch_seconds, size, workers)
+        computed += run_lanes(
+            lanes,
+            workers=workers,
+            store=store,
+            bar=bar,
+            reference=run_one,
+        )
+        if slow and _use_pool(len(slow), workers, engine, startup):
+            batch_size = _batch_size(_PER_RUN_GUESS_S, batch_seconds, len(slow), workers)
             computed += _run_parallel(
-                work_iter, size, batch_size, batch_seconds, workers, executor, runner, store, bar
+                iter(slow),
+                len(slow),
+                batch_size,
+                batch_seconds,
+                workers,
+                _pool(workers, engine),
+                runner,
+                store,
+                bar,
             )
-            store_invalid()
-        else:
-            work = list(work_iter)
-            store_invalid()
-            if work:
-                # Calibrate the batch size here on a few runs, whose results are kept: the
-                # first pays for building the path, so the rest are timed.
-                head = work[: min(len(work), 9)]
-                first = runner(head[:1])
-                t0 = time.perf_counter()
-                first += runner(head[1:])
-                per_run = max((time.perf_counter() - t0) / max(len(head) - 1, 1), 1e-7)
-                store.append(first)
-                computed += len(first)
-                bar.update(len(first))
-                rest = work[len(head) :]
-                batch_size = _batch_size(per_run, batch_seconds, len(rest), workers)
-                for batch in _batches(rest, batch_size):
-                    rows = runner(batch)
-                    store.append(rows)
-                    computed += len(rows)
-                    bar.update(len(rows))
+        elif slow:
+            batch_size = _run_here(slow, runner, batch_seconds, workers, store, bar)
+            computed += len(slow)
     except KeyboardInterrupt:
         interrupted = True
         _discard_pool()
@@ -315,12 +320,9 @@ def run_study(
         raise
     finally:
         bar.close()
-        for _ in work_iter:  # an interrupted sweep's table still lists every run
-            pass
-        store_invalid()
-        table = materialize(study, specs, store.load())
+        table = materialize(study, expansion, store.load())
         store.write_table(table)
-        skipped = len(specs) - len(seen)
+        skipped = len(expansion.run_ids) - len(seen)
         store.write_manifest(
             _manifest(study, started, table, computed, skipped, workers, batch_size)
         )
@@ -329,6 +331,43 @@ def run_study(
     return SweepOutcome(
         table=table, out=out, computed=computed, skipped=skipped, interrupted=interrupted
     )
+
+
+def _use_pool(runs: int, workers: int, engine: str, startup: float) -> bool:
+    """Whether ``runs`` go to worker processes: a kept pool is always used; a new one
+    when the runs would save more time than it takes to start."""
+    if workers < 2:
+        return False
+    if (workers, engine) in _POOL:
+        return True
+    return runs * _PER_RUN_GUESS_S * (1.0 - 1.0 / workers) >= startup
+
+
+def _run_here(
+    work: Sequence[tuple[str, Mapping[str, Any]]],
+    runner: Callable[[Sequence[tuple[str, Any]]], list[dict[str, Any]]],
+    batch_seconds: float,
+    workers: int,
+    store: ResultsStore,
+    bar: Any,
+) -> int:
+    """Run ``work`` in this process, in batches; return the batch size used."""
+    # Calibrate the batch size on a few runs, whose results are kept: the first pays for
+    # building the path, so the rest are timed.
+    head = list(work[: min(len(work), 9)])
+    first = runner(head[:1])
+    t0 = time.perf_counter()
+    first += runner(head[1:])
+    per_run = max((time.perf_counter() - t0) / max(len(head) - 1, 1), 1e-7)
+    store.append(first)
+    bar.update(len(first))
+    rest = work[len(head) :]
+    batch_size = _batch_size(per_run, batch_seconds, len(rest), workers)
+    for batch in _batches(rest, batch_size):
+        rows = runner(batch)
+        store.append(rows)
+        bar.update(len(rows))
+    return batch_size
 
 
 def _batch_size(per_run: float, batch_seconds: float, runs: int, workers: int) -> int:

@@ -51,11 +51,15 @@ class ResultsStore:
     def append(self, rows: Sequence[Mapping[str, Any]]) -> Path:
         """Write one batch of rows as a new part, atomically (straight from its columns:
         every key of any row, in the order first seen; a row without a key has a null)."""
+        names = {key: None for row in rows for key in row}
+        return self.append_columns({key: [row.get(key) for row in rows] for key in names})
+
+    def append_columns(self, columns: Mapping[str, Any]) -> Path:
+        """Write one batch of rows, given as columns (lists or arrays of equal length), as a
+        new part, atomically."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        names = {key: None for row in rows for key in row}
-        columns = {key: [row.get(key) for row in rows] for key in names}
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
         name = f"part-{stamp}-{uuid.uuid4().hex[:8]}"
         final = self.parts / f"{name}.parquet"
@@ -63,7 +67,7 @@ class ResultsStore:
         try:
             table = pa.table(columns)
         except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a column
-            pd.DataFrame(columns).to_parquet(tmp, index=False, use_dictionary=False)
+            pd.DataFrame(dict(columns)).to_parquet(tmp, index=False, use_dictionary=False)
         else:
             # No dictionary encoding: most columns (run ids, configs, metrics) are unique
             # per row, where it costs several times the rest of the write.

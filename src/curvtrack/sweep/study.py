@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import json
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from curvtrack.config import (
     ConfigError,
     apply_overrides,
     config_from_dict,
+    config_text,
     load_path_config,
     load_track_config,
 )
@@ -47,7 +47,7 @@ from curvtrack.sweep.designs import (
     parse_parameter,
 )
 
-__all__ = ["METRICS", "RunSpec", "Study", "load_study", "run_id_of"]
+__all__ = ["METRICS", "Expansion", "QuickRuns", "RunSpec", "Study", "load_study", "run_id_of"]
 
 #: The summary metrics of a track run, as the results table has them.
 METRICS = (
@@ -69,8 +69,7 @@ _TOP_KEYS = ("name", "base", "design", "parameters", "paths", "metric", "directi
 
 def run_id_of(resolved: Mapping[str, Any]) -> str:
     """A content hash of a resolved config: equal configs, equal ids, in any process."""
-    text = json.dumps(resolved, sort_keys=True, separators=(",", ":"), allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return hashlib.sha256(config_text(resolved).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -133,50 +132,134 @@ class Study:
         return list(self.iter_specs())
 
     def iter_specs(self) -> Iterator[RunSpec]:
-        """:meth:`expand` one run at a time, in the same order, so that a sweep can start
-        the first runs while the rest expand.
+        """:meth:`expand_columns`, one :class:`RunSpec` (with its resolved config) a run."""
+        expansion = self.expand_columns()
+        points = self.points()
+        configs = list(expansion.configs)
+        for block in expansion.quick:
+            for j, k in enumerate(block.rows):
+                configs[k] = block.config(j)
+        for k, run_id in enumerate(expansion.run_ids):
+            yield RunSpec(
+                run_id=run_id,
+                point=points[expansion.points[k]],
+                path=expansion.paths[k],
+                config=configs[k],
+                error=expansion.errors[k],
+            )
 
-        The base config on each path is validated once; a setting that varies only tracker
-        keys is then checked by :class:`~curvtrack.settings.TrackerSettings` alone and its
-        resolved config built by replacing those values, hashed from the pre-serialised
-        rest. Anything else (another key, a value that needs coercion or fails a check)
-        takes the full validation, which gives the same resolved config and id.
+    def expand_columns(self) -> Expansion:
+        """Every setting on every path (setting by setting, the paths within each), column
+        by column: what a sweep of many runs needs without a config object per run.
+
+        The base config on each path is validated once; the settings that vary only
+        tracker keys are then checked a column at a time by the checks of
+        :class:`~curvtrack.settings.TrackerSettings`, and their resolved configs kept as the
+        path's template and the tracker values (a :class:`QuickRuns` block), hashed from the
+        pre-serialised rest. Anything else (another key, a value that needs coercion or
+        fails a check) takes the full validation, which gives the same resolved config and
+        id (``tests/test_sweep_speed.py`` compares the two).
         """
-        templates = [(name, path, _Template.of(self, path)) for name, path in self.paths]
-        for point in self.points():
-            for path_name, path, template in templates:
-                if template is not None:
-                    quick = template.resolve(point)
-                    if quick is not None:
-                        run_id, resolved = quick
-                        yield RunSpec(run_id=run_id, point=point, path=path_name, config=resolved)
-                        continue
+        points = self.points()
+        n_paths = len(self.paths)
+        size = len(points) * n_paths
+        run_ids = [""] * size
+        errors = [""] * size
+        configs: list[Mapping[str, Any] | None] = [None] * size
+        quick: list[QuickRuns] = []
+        for p, (path_name, path) in enumerate(self.paths):
+            template = _Template.of(self, path)
+            taken: set[int] = set()
+            if template is not None:
+                block = template.resolve_many(path_name, points, p, n_paths)
+                if block.rows:
+                    quick.append(block)
+                    for k, run_id in zip(block.rows, block.run_ids, strict=True):
+                        run_ids[k] = run_id
+                    taken = set(block.rows)
+            for i, point in enumerate(points):
+                k = i * n_paths + p
+                if k in taken:
+                    continue
                 raw = self.config_for(point, path)
                 try:
                     resolved = config_from_dict(raw, origin=f"{self.name}").resolved()
                 except ConfigError as exc:
-                    yield RunSpec(
-                        run_id=run_id_of(raw),
-                        point=point,
-                        path=path_name,
-                        config=None,
-                        error=str(exc),
-                    )
+                    run_ids[k], errors[k] = run_id_of(raw), str(exc)
                     continue
-                yield RunSpec(
-                    run_id=run_id_of(resolved), point=point, path=path_name, config=resolved
-                )
+                run_ids[k], configs[k] = run_id_of(resolved), resolved
+        return Expansion(
+            run_ids=run_ids,
+            paths=[name for name, _ in self.paths] * len(points),
+            points=[i for i in range(len(points)) for _ in range(n_paths)],
+            errors=errors,
+            configs=configs,
+            quick=tuple(quick),
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Expansion:
+    """Every run of a study as columns, in design order (setting by setting, the paths
+    within each): what :meth:`Study.expand` gives, without a config object per run."""
+
+    run_ids: list[str]
+    paths: list[str]
+    points: list[int]  # each run's index in ``Study.points()``
+    errors: list[str]  # why the run's config is invalid; empty for a valid one
+    #: The resolved config of each run that is neither invalid nor in a quick block.
+    configs: list[Mapping[str, Any] | None]
+    quick: tuple[QuickRuns, ...]
+
+    def config(self, k: int) -> Mapping[str, Any] | None:
+        """Run ``k``'s resolved config (None for an invalid one)."""
+        if self.configs[k] is not None or self.errors[k]:
+            return self.configs[k]
+        for block in self.quick:
+            j = block.position(k)
+            if j is not None:
+                return block.config(j)
+        raise IndexError(f"run {k} is in no block")  # pragma: no cover - every run is
+
+
+@dataclass(frozen=True, kw_only=True)
+class QuickRuns:
+    """The runs on one path whose settings vary tracker values only and pass their checks.
+
+    Their resolved configs are the path's template with other tracker values: kept as one
+    column a tracker key (``tracker``) and the tracker section's JSON (``texts``), not as a
+    config per run.
+    """
+
+    path: str
+    template: _Template
+    rows: list[int]  # the runs' indices in the expansion
+    run_ids: list[str]
+    tracker: dict[str, list[Any]]  # every tracker key, one value a run
+    texts: list[str]
+
+    def position(self, k: int) -> int | None:
+        if not hasattr(self, "_positions"):
+            object.__setattr__(self, "_positions", {r: j for j, r in enumerate(self.rows)})
+        found: int | None = self._positions.get(k)  # type: ignore[attr-defined]
+        return found
+
+    def config(self, j: int) -> dict[str, Any]:
+        """The resolved config of the block's run ``j``."""
+        tracker = {key: column[j] for key, column in self.tracker.items()}
+        return {**self.template.resolved, "tracker": tracker}
+
+    def config_text(self, j: int) -> str:
+        """``json.dumps(self.config(j), sort_keys=True, separators=(",", ":"))``, the text
+        its ``run_id`` hashes, made from the pre-serialised rest."""
+        return self.template.head_text + self.texts[j] + self.template.tail
 
 
 _TRACKER_PREFIX = "tracker."
 
 
 class _Template:
-    """The resolved config of the base on one path, ready to take tracker values.
-
-    ``resolve`` gives the same resolved config and ``run_id`` as the full validation
-    (``tests/test_sweep_speed.py`` compares the two), or None when it cannot be sure.
-    """
+    """The resolved config of the base on one path, ready to take tracker values."""
 
     def __init__(self, resolved: dict[str, Any]) -> None:
         from curvtrack.config import _TRACKER_MODEL, TRACKER_KEYS
@@ -186,13 +269,10 @@ class _Template:
         keys = sorted(resolved)
         before = [k for k in keys if k < "tracker"]
         after = [k for k in keys if k > "tracker"]
-
-        def dumps(value: Any) -> str:
-            return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=True)
-
-        prefix = "{" + "".join(f"{dumps(k)}:{dumps(resolved[k])}," for k in before)
-        self.head = hashlib.sha256((prefix + '"tracker":').encode())
-        self.tail = "".join(f",{dumps(k)}:{dumps(resolved[k])}" for k in after) + "}"
+        prefix = "{" + "".join(f"{config_text(k)}:{config_text(resolved[k])}," for k in before)
+        self.head_text = prefix + '"tracker":'
+        self.head = hashlib.sha256(self.head_text.encode())
+        self.tail = "".join(f",{config_text(k)}:{config_text(resolved[k])}" for k in after) + "}"
         # The accepted type and the canonical form of each tracker key's values.
         self.kinds: dict[str, Any] = {}
         for key in TRACKER_KEYS:
@@ -214,37 +294,95 @@ class _Template:
             return None
         return _Template(resolved)
 
-    def resolve(self, point: Mapping[str, Value]) -> tuple[str, dict[str, Any]] | None:
-        from curvtrack.settings import TrackerSettings
+    def _canonical(self, key: str, values: list[Any]) -> tuple[list[Any], list[bool]]:
+        """Each value in the form the full validation gives it, and whether it can be taken
+        here without that validation (the right type, finite)."""
+        kind = self.kinds[key]
+        if kind is float:
+            ok = [(type(v) is float or type(v) is int) and math.isfinite(v) for v in values]
+            return [float(v) if good else v for v, good in zip(values, ok, strict=True)], ok
+        if kind is int:
+            return values, [type(v) is int for v in values]
+        return values, [type(v) is str and v in kind for v in values]
 
-        tracker = dict(self.tracker)
-        for dotted, value in point.items():
-            if not dotted.startswith(_TRACKER_PREFIX):
-                return None
-            key = dotted[len(_TRACKER_PREFIX) :]
-            kind = self.kinds.get(key)
-            if kind is None:
-                return None
-            if kind is float:
-                if type(value) is not float and type(value) is not int:
-                    return None
-                value = float(value)
-                if not math.isfinite(value):
-                    return None
-            elif kind is int:
-                if type(value) is not int:
-                    return None
-            elif type(value) is not str or value not in kind:
-                return None
-            tracker[key] = value
-        try:
-            TrackerSettings(**tracker)
-        except (ValueError, TypeError):
-            return None
-        digest = self.head.copy()
-        text = json.dumps(tracker, sort_keys=True, separators=(",", ":"), allow_nan=True)
-        digest.update((text + self.tail).encode())
-        return digest.hexdigest()[:16], {**self.resolved, "tracker": tracker}
+    def resolve_many(
+        self, path_name: str, points: list[dict[str, Value]], column: int, n_paths: int
+    ) -> QuickRuns:
+        """The block of ``points`` that this template takes (the others are left to the
+        full validation); run ``i`` of the points is run ``i * n_paths + column``."""
+        from curvtrack.settings import valid_settings
+
+        groups: dict[tuple[str, ...], list[int]] = {}
+        for i, point in enumerate(points):
+            groups.setdefault(tuple(point), []).append(i)
+        rows: list[int] = []
+        run_ids: list[str] = []
+        texts: list[str] = []
+        tracker: dict[str, list[Any]] = {key: [] for key in self.kinds}
+        for dotted, members in groups.items():
+            keys = [d[len(_TRACKER_PREFIX) :] for d in dotted if d.startswith(_TRACKER_PREFIX)]
+            if len(keys) != len(dotted) or any(key not in self.kinds for key in keys):
+                continue
+            ok = [True] * len(members)
+            varied: dict[str, list[Any]] = {}
+            for key, name in zip(keys, dotted, strict=True):
+                values, good = self._canonical(key, [points[i][name] for i in members])
+                varied[key] = values
+                ok = [a and b for a, b in zip(ok, good, strict=True)]
+            keep = [j for j, good in enumerate(ok) if good]
+            columns = {
+                key: [varied[key][j] for j in keep] if key in varied else [base] * len(keep)
+                for key, base in self.tracker.items()
+            }
+            valid = valid_settings(columns).tolist()
+            keep = [j for j, good in zip(keep, valid, strict=True) if good]
+            columns = {
+                key: [values[j] for j, good in enumerate(valid) if good]
+                for key, values in columns.items()
+            }
+            block_texts = self._texts(columns, list(varied))
+            for key, values in columns.items():
+                tracker[key].extend(values)
+            texts.extend(block_texts)
+            rows.extend(members[j] * n_paths + column for j in keep)
+            for text in block_texts:
+                digest = self.head.copy()
+                digest.update((text + self.tail).encode())
+                run_ids.append(digest.hexdigest()[:16])
+        return QuickRuns(
+            path=path_name,
+            template=self,
+            rows=rows,
+            run_ids=run_ids,
+            tracker=tracker,
+            texts=texts,
+        )
+
+    def _texts(self, columns: Mapping[str, list[Any]], varied: list[str]) -> list[str]:
+        """The tracker section's compact, key-sorted JSON of each run: a format string of the
+        fixed values with the varied ones put in (``json.dumps`` writes a float as its
+        ``repr``, an int as its ``str``)."""
+        pieces: list[str] = []
+        fields: list[list[str]] = []
+        for key in sorted(columns):
+            name = config_text(key) + ":"
+            if key in varied:
+                pieces.append(name.replace("{", "{{").replace("}", "}}") + "{}")
+                kind = self.kinds[key]
+                values = columns[key]
+                if kind is float:
+                    fields.append(list(map(float.__repr__, values)))
+                elif kind is int:
+                    fields.append(list(map(int.__repr__, values)))
+                else:
+                    fields.append([config_text(v) for v in values])
+            else:
+                text = config_text(self.tracker[key])
+                pieces.append((name + text).replace("{", "{{").replace("}", "}}"))
+        form = "{{" + ",".join(pieces) + "}}"
+        if not fields:
+            return [form.format()] * len(next(iter(columns.values()), []))
+        return list(map(form.format, *fields))
 
 
 def _load_yaml(source: Path) -> tuple[Any, str]:

@@ -14,9 +14,9 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from curvtrack.config import config_from_dict, run_track
+from curvtrack.config import config_from_dict, config_text, run_track
 
-__all__ = ["ENGINES", "run_batch", "run_one", "start_worker", "watch_parent"]
+__all__ = ["ENGINES", "fast_setup", "run_batch", "run_one", "start_worker", "watch_parent"]
 
 #: ``fast``: the fast engine, and the reference for every run it cannot take;
 #: ``reference``: the reference engine for every run.
@@ -44,20 +44,20 @@ def _summary_fields() -> tuple[str, ...]:
 
 
 def _config_json(config: Mapping[str, Any], cache: dict[int, tuple[Any, str]]) -> str:
-    """``json.dumps(config, sort_keys=True, allow_nan=True)``, with the text of each
-    section shared by several configs of a batch (the same object) made once."""
+    """:func:`~curvtrack.config.config_text`, with the text of each section shared by
+    several configs of a batch (the same object) made once."""
     parts = []
     for key in sorted(config):
         value = config[key]
         found = cache.get(id(value))
         if found is None or found[0] is not value:
-            text = json.dumps(value, sort_keys=True, allow_nan=True)
+            text = config_text(value)
             if isinstance(value, dict | list):
                 cache[id(value)] = (value, text)
         else:
             text = found[1]
-        parts.append(f"{json.dumps(key)}: {text}")
-    return "{" + ", ".join(parts) + "}"
+        parts.append(f"{json.dumps(key)}:{text}")
+    return "{" + ",".join(parts) + "}"
 
 
 def run_one(run_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
@@ -73,7 +73,7 @@ def run_one(run_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
         row.update(summary)
     row["engine"] = "reference"
     row["wall_time_s"] = time.perf_counter() - start
-    row["config"] = json.dumps(config, sort_keys=True, allow_nan=True)
+    row["config"] = config_text(config)
     return row
 
 
@@ -118,7 +118,7 @@ def _run_fast(
         if key not in _SETUPS:
             if len(_SETUPS) >= _MAX_SETUPS:
                 _SETUPS.pop(next(iter(_SETUPS)))
-            _SETUPS[key] = _fast_setup(batch[members[0]][1])
+            _SETUPS[key] = fast_setup(batch[members[0]][1])
         setup = _SETUPS[key]
         if setup is None:
             continue
@@ -150,7 +150,7 @@ def _run_fast(
             rows[k] = row
 
 
-def _fast_setup(config: Mapping[str, Any]) -> tuple[Any, ...] | None:
+def fast_setup(config: Mapping[str, Any]) -> tuple[Any, ...] | None:
     """Mechanism, path, initial pose, its reach margin and error for the fast engine, or
     None when it cannot run this mechanism and path (or the reference reports an error)."""
     from curvtrack.config import build_run

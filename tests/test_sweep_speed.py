@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
+import subprocess
 from collections.abc import Callable
 from pathlib import Path
 
@@ -247,3 +250,40 @@ def test_valid_settings_is_tracker_settings_check_by_check() -> None:
 
 
 _ENUMS = ("initial_driving", "approach_tangent", "step_rule_measure", "tangent_estimate")
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
+def test_the_manifests_commit_is_gits_on_a_branch_packed_and_detached(tmp_path: Path) -> None:
+    """The commit read from the repository's files is what ``git rev-parse HEAD`` says:
+    on a branch whose ref is a file, after ``git pack-refs``, and on a detached HEAD."""
+    from curvtrack.sweep.engine import _git_commit
+
+    def git(*args: str) -> str:
+        env = {
+            **os.environ,
+            "GIT_AUTHOR_NAME": "t",
+            "GIT_AUTHOR_EMAIL": "t@t",
+            "GIT_COMMITTER_NAME": "t",
+            "GIT_COMMITTER_EMAIL": "t@t",
+        }
+        done = subprocess.run(
+            ["git", *args], cwd=tmp_path, env=env, check=True, capture_output=True, text=True
+        )
+        return done.stdout.strip()
+
+    git("init", "-q", "-b", "main")
+    (tmp_path / "a.txt").write_text("a")
+    git("add", "a.txt")
+    git("commit", "-q", "-m", "one")
+    inner = tmp_path / "studies"
+    inner.mkdir()
+    assert _git_commit(inner) == git("rev-parse", "HEAD")
+    git("pack-refs", "--all")
+    assert not (tmp_path / ".git" / "refs" / "heads" / "main").exists()
+    assert _git_commit(inner) == git("rev-parse", "HEAD")
+    first = git("rev-parse", "HEAD")
+    (tmp_path / "a.txt").write_text("b")
+    git("commit", "-q", "-am", "two")
+    git("checkout", "-q", first)
+    assert _git_commit(inner) == first
+    assert _git_commit(Path("/")) is None

@@ -13,7 +13,6 @@ import itertools
 import math
 import os
 import platform
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -28,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from curvtrack import __version__
-from curvtrack.sweep.lanes import Lane, lanes_of, run_lanes
+from curvtrack.sweep.lanes import LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import METRICS, Expansion, Study, load_study
 from curvtrack.sweep.worker import ENGINES, fast_setup, ready, run_batch, run_one, start_worker
@@ -71,18 +70,38 @@ def _batches(items: Sequence[Any], size: int) -> Iterator[list[Any]]:
 
 
 def _git_commit(folder: Path) -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=folder,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        )
-    except (OSError, subprocess.SubprocessError):
+    """The commit checked out in the git work tree holding ``folder``, read from its files
+    (``HEAD``, the branch's ref, ``packed-refs``) rather than by running git: a sweep of a
+    thousand runs takes less time than starting a process. None outside a work tree."""
+    for parent in (folder.resolve(), *folder.resolve().parents):
+        dot_git = parent / ".git"
+        if dot_git.exists():
+            break
+    else:
         return None
-    return out.stdout.strip() or None
+    try:
+        if dot_git.is_file():  # a worktree or submodule: "gitdir: <path>"
+            dot_git = (parent / dot_git.read_text().split(":", 1)[1].strip()).resolve()
+        head = (dot_git / "HEAD").read_text().strip()
+        if not head.startswith("ref:"):
+            return head or None  # detached
+        ref = head.split(":", 1)[1].strip()
+        # A linked worktree keeps its HEAD but shares the refs of the main repository.
+        common = dot_git
+        if (dot_git / "commondir").is_file():
+            common = (dot_git / (dot_git / "commondir").read_text().strip()).resolve()
+        for root in (dot_git, common):
+            if (root / ref).is_file():
+                return (root / ref).read_text().strip() or None
+        packed = common / "packed-refs"
+        if packed.is_file():
+            for line in packed.read_text().splitlines():
+                sha, _, name = line.partition(" ")
+                if name == ref:
+                    return sha
+    except (OSError, IndexError):
+        return None
+    return None
 
 
 def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.DataFrame:
@@ -93,12 +112,21 @@ def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.
     for name in names:
         if name not in columns:
             columns[name] = [points[i].get(name) for i in expansion.points]
-    table = pd.DataFrame(columns)
     if not stored.empty:
         # A stored value wins over the spec's, as for the path and the parameters.
         stored = stored.drop_duplicates("run_id", keep="last")
-        table = table.drop(columns=[c for c in stored.columns if c != "run_id" and c in table])
-        table = table.merge(stored, on="run_id", how="left", sort=False)
+        for c in stored.columns:
+            if c != "run_id":
+                columns.pop(c, None)
+    table = pd.DataFrame(columns)
+    if not stored.empty:
+        index = pd.Index(stored["run_id"]).get_indexer(expansion.run_ids)
+        rest = stored.drop(columns="run_id")
+        if len(index) == len(rest) and (index == np.arange(len(index))).all():
+            rest = rest.reset_index(drop=True)  # stored in design order: nothing to move
+        else:
+            rest = rest.reindex(np.where(index >= 0, index, len(rest))).reset_index(drop=True)
+        table = pd.concat([table, rest], axis=1)
     if "status" not in table:
         table["status"] = np.nan
     pending = table["status"].isna().to_numpy()
@@ -120,7 +148,11 @@ def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.
     for col in _INT_METRICS:
         table[col] = table[col].astype("Int64")
     for col in ("status", "error", "engine", "termination", "config"):
-        table[col] = table[col].astype(object).where(table[col].notna(), "").astype(str)
+        values = table[col]
+        # Text everywhere, an empty text for a missing value (only then converted: a column
+        # of configs is large).
+        if not (pd.api.types.is_string_dtype(values.dtype) and not values.hasnans):
+            table[col] = values.astype(object).where(values.notna(), "").astype(str)
     ordered = [
         "run_id",
         "path",
@@ -132,8 +164,8 @@ def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.
         "wall_time_s",
         "config",
     ]
-    rest = [c for c in table.columns if c not in ordered]
-    return table[ordered + rest]
+    rest_columns = [c for c in table.columns if c not in ordered]
+    return table[ordered + rest_columns]
 
 
 #: What a worker pool costs to start on this kind of machine (spawn, imports, loading the
@@ -235,70 +267,41 @@ def run_study(
     )
     if all_slow and _use_pool(len(study.points()) * len(study.paths), workers, engine, startup):
         _pool(workers, engine)
-    expansion = study.expand_columns()
     done = store.done_ids()
     seen: set[str] = set()
-
-    def new(run_id: str) -> bool:
-        if run_id in done or run_id in seen:
-            return False
-        seen.add(run_id)
-        return True
-
-    lanes: list[Lane] = []
-    slow: list[tuple[str, Mapping[str, Any]]] = []
-    for block in expansion.quick:
-        positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
-        lane, left = lanes_of(block, positions, fast_setup) if fast_lane else (None, positions)
-        if lane is not None:
-            lanes.append(lane)
-        slow.extend((block.run_ids[j], block.config(j)) for j in left)
-    invalid: list[dict[str, Any]] = []
-    for k, run_id in enumerate(expansion.run_ids):
-        config = expansion.configs[k]
-        if config is None and not expansion.errors[k]:
-            continue  # in a quick block
-        if not new(run_id):
-            continue
-        if config is None:
-            invalid.append(
-                {
-                    "run_id": run_id,
-                    "status": "failed",
-                    "error": expansion.errors[k],
-                    "engine": "",
-                    "wall_time_s": 0.0,
-                }
-            )
-        else:
-            slow.append((run_id, config))
-    if invalid:
-        store.append(invalid)
-
+    total = len(study.points()) * len(study.paths)
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 
     bar = tqdm(
-        total=len(seen) - len(invalid),
+        total=max(total - len(done), 0),
         disable=not show,
         unit="run",
         desc=study.name,
         smoothing=0.1,
     )
-    computed = 0
+    # The study expands a chunk at a time, each chunk's fast runs queued on the threads
+    # at once: the first runs start after a few hundred settings, not the whole study.
+    chunks = study.iter_columns(_EXPAND_CHUNK, first=_EXPAND_FIRST)
+    parts: list[Expansion] = []
+    slow: list[tuple[str, Mapping[str, Any]]] = []
+    invalid = 0
     interrupted = False
     batch_size = 1
     try:
-        computed += run_lanes(
-            lanes,
-            workers=workers,
-            store=store,
-            bar=bar,
-            reference=run_one,
-        )
+        with LaneRunner(
+            workers=workers, store=store, bar=bar, reference=run_one, expected=total
+        ) as lanes:
+            for chunk in chunks:
+                parts.append(chunk)
+                invalid += _queue_chunk(
+                    chunk, done, seen, lanes if fast_lane else None, slow, store
+                )
+                lanes.poll()
+            lanes.finish()
         if slow and _use_pool(len(slow), workers, engine, startup):
             batch_size = _batch_size(_PER_RUN_GUESS_S, batch_seconds, len(slow), workers)
-            computed += _run_parallel(
+            _run_parallel(
                 iter(slow),
                 len(slow),
                 batch_size,
@@ -311,7 +314,6 @@ def run_study(
             )
         elif slow:
             batch_size = _run_here(slow, runner, batch_seconds, workers, store, bar)
-            computed += len(slow)
     except KeyboardInterrupt:
         interrupted = True
         _discard_pool()
@@ -320,6 +322,9 @@ def run_study(
         raise
     finally:
         bar.close()
+        computed = store.rows_written - invalid
+        parts.extend(chunks)  # an interrupted sweep's table still lists every run
+        expansion = Expansion.join(parts)
         table = materialize(study, expansion, store.load())
         store.write_table(table)
         skipped = len(expansion.run_ids) - len(seen)
@@ -331,6 +336,60 @@ def run_study(
     return SweepOutcome(
         table=table, out=out, computed=computed, skipped=skipped, interrupted=interrupted
     )
+
+
+#: Settings a chunk of the expansion, and in the first chunk (small, to start the
+#: threads early).
+_EXPAND_CHUNK = 4096
+_EXPAND_FIRST = 256
+
+
+def _queue_chunk(
+    chunk: Expansion,
+    done: set[str],
+    seen: set[str],
+    lanes: LaneRunner | None,
+    slow: list[tuple[str, Mapping[str, Any]]],
+    store: ResultsStore,
+) -> int:
+    """Queue the new runs of ``chunk``: its fast ones on ``lanes`` (all into ``slow`` when
+    None), the others into ``slow``; the invalid ones stored as failed at once (their
+    number is returned)."""
+
+    def new(run_id: str) -> bool:
+        if run_id in done or run_id in seen:
+            return False
+        seen.add(run_id)
+        return True
+
+    for block in chunk.quick:
+        positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
+        lane, left = (None, positions) if lanes is None else lanes_of(block, positions, fast_setup)
+        if lane is not None and lanes is not None:
+            lanes.submit(lane)
+        slow.extend((block.run_ids[j], block.config(j)) for j in left)
+    invalid: list[dict[str, Any]] = []
+    for k, run_id in enumerate(chunk.run_ids):
+        config = chunk.configs[k]
+        if config is None and not chunk.errors[k]:
+            continue  # in a quick block
+        if not new(run_id):
+            continue
+        if config is None:
+            invalid.append(
+                {
+                    "run_id": run_id,
+                    "status": "failed",
+                    "error": chunk.errors[k],
+                    "engine": "",
+                    "wall_time_s": 0.0,
+                }
+            )
+        else:
+            slow.append((run_id, config))
+    if invalid:
+        store.append(invalid)
+    return len(invalid)
 
 
 def _use_pool(runs: int, workers: int, engine: str, startup: float) -> bool:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -26,7 +26,7 @@ import numpy as np
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import QuickRuns
 
-__all__ = ["Lane", "lanes_of", "run_lanes"]
+__all__ = ["Lane", "LaneRunner", "chunk_size", "lanes_of"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -63,66 +63,93 @@ def lanes_of(
     return (lane if len(lane.positions) else None), chosen[~take].tolist()
 
 
-def _chunks(lanes: Sequence[Lane], size: int) -> Iterator[tuple[Lane, slice]]:
-    for lane in lanes:
-        for start in range(0, len(lane.positions), size):
-            yield lane, slice(start, start + size)
-
-
 def chunk_size(runs: int, workers: int) -> int:
-    """Runs a chunk: enough that a chunk's overheads are small against its runs (about
-    50 us each), few enough that every thread gets several chunks and Ctrl-C waits little."""
-    return max(16, min(2000, math.ceil(runs / (4 * workers))))
+    """Runs a chunk: enough that a chunk's overheads (some 50 us) are small against its
+    runs (about 50 us each), few enough that every thread gets a dozen chunks or more (runs
+    differ in length: the last chunks must be short) and Ctrl-C waits little."""
+    return max(16, min(2000, math.ceil(runs / (16 * workers))))
 
 
-def run_lanes(
-    lanes: Sequence[Lane],
-    *,
-    workers: int,
-    store: ResultsStore,
-    bar: Any,
-    reference: Callable[[str, Mapping[str, Any]], dict[str, Any]],
-    part_seconds: float = 0.5,
-) -> int:
-    """Run every lane's runs; return how many rows were stored."""
+class LaneRunner:
+    """Runs lanes on ``workers`` threads as they are submitted, while the caller goes on
+    (expanding the rest of its study); stores the rows of finished chunks in order.
+
+    Use it as a context manager: on leaving, chunks not started are cancelled and every
+    finished chunk is stored, also on Ctrl-C.
+    """
+
+    def __init__(
+        self,
+        *,
+        workers: int,
+        store: ResultsStore,
+        bar: Any,
+        reference: Callable[[str, Mapping[str, Any]], dict[str, Any]],
+        expected: int,
+        part_seconds: float = 0.5,
+    ) -> None:
+        self.workers = workers
+        self.bar = bar
+        self.reference = reference
+        self.size = chunk_size(expected, workers)
+        self.pending = _Pending(store, part_seconds)
+        self.queue: deque[tuple[Lane, slice, Future[tuple[np.ndarray, float]]]] = deque()
+        self.executor: ThreadPoolExecutor | None = None
+
+    def __enter__(self) -> LaneRunner:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for _, _, future in self.queue:
+            future.cancel()
+        if self.executor is not None:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+        # Chunks that finished while others were cancelled are kept.
+        while self.queue:
+            lane, part, future = self.queue.popleft()
+            if future.done() and not future.cancelled() and future.exception() is None:
+                self._take(lane, part, future)
+        self.pending.flush()
+
+    @property
+    def stored(self) -> int:
+        return self.pending.stored
+
+    def submit(self, lane: Lane) -> None:
+        """Queue every chunk of ``lane``."""
+        if self.executor is None:
+            self.executor = ThreadPoolExecutor(
+                max_workers=self.workers, thread_name_prefix="curvtrack-lane"
+            )
+        for start in range(0, len(lane.positions), self.size):
+            part = slice(start, start + self.size)
+            self.queue.append((lane, part, self.executor.submit(_timed, lane, part)))
+
+    def poll(self) -> None:
+        """Store the chunks finished so far (in order), without waiting."""
+        while self.queue and self.queue[0][2].done():
+            self._take(*self.queue.popleft())
+
+    def finish(self) -> int:
+        """Wait for every queued chunk; return the rows stored."""
+        while self.queue:
+            self._take(*self.queue.popleft())
+        self.pending.flush()
+        return self.pending.stored
+
+    def _take(self, lane: Lane, part: slice, future: Future[tuple[np.ndarray, float]]) -> None:
+        out, seconds = future.result()
+        self.pending.add(_rows(lane, part, out, seconds, self.reference))
+        self.bar.update(len(lane.positions[part]))
+
+
+def _timed(lane: Lane, part: slice) -> tuple[np.ndarray, float]:
     from curvtrack.fast import run_matrix
 
-    total = sum(len(lane.positions) for lane in lanes)
-    if not total:
-        return 0
-    size = chunk_size(total, workers)
-    pending = _Pending(store, part_seconds)
-    chunks = _chunks(lanes, size)
-    in_flight: deque[tuple[Lane, slice, Future[tuple[np.ndarray, float]]]] = deque()
-
-    def timed(lane: Lane, part: slice) -> tuple[np.ndarray, float]:
-        start = time.perf_counter()
-        arm, path = lane.setup
-        out = run_matrix(arm, path, lane.settings[part])
-        return out, time.perf_counter() - start
-
-    executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="curvtrack-lane")
-    try:
-        while True:
-            while len(in_flight) < 2 * workers:
-                item = next(chunks, None)
-                if item is None:
-                    break
-                lane, part = item
-                in_flight.append((lane, part, executor.submit(timed, lane, part)))
-            if not in_flight:
-                break
-            lane, part, future = in_flight.popleft()
-            out, seconds = future.result()
-            rows = _rows(lane, part, out, seconds, reference)
-            pending.add(rows)
-            bar.update(len(lane.positions[part]))
-    finally:
-        for _, _, future in in_flight:
-            future.cancel()
-        executor.shutdown(wait=True, cancel_futures=True)
-        pending.flush()  # what was finished, also on Ctrl-C
-    return pending.stored
+    start = time.perf_counter()
+    arm, path = lane.setup
+    out = run_matrix(arm, path, lane.settings[part])
+    return out, time.perf_counter() - start
 
 
 class _Pending:

@@ -38,8 +38,12 @@ class ResultsStore:
         self.out = out
         self.parts = out / "parts"
         self.parts.mkdir(parents=True, exist_ok=True)
+        # The parts this store wrote, as tables: loading them again reads no file.
+        self._written: dict[Path, Any] = {}
+        self.rows_written = 0
 
     def clear(self) -> None:
+        self._written.clear()
         for f in self.parts.glob("*.parquet"):
             f.unlink()
         for name in ("results.parquet", "results.csv"):
@@ -72,7 +76,9 @@ class ResultsStore:
             # No dictionary encoding: most columns (run ids, configs, metrics) are unique
             # per row, where it costs several times the rest of the write.
             pq.write_table(table, tmp, use_dictionary=False)
+            self._written[final] = table
         os.replace(tmp, final)
+        self.rows_written += len(next(iter(columns.values()), ()))
         return final
 
     def load(self, columns: Sequence[str] | None = None) -> pd.DataFrame:
@@ -85,8 +91,15 @@ class ResultsStore:
         if not files:
             return pd.DataFrame()
         wanted = None if columns is None else ["run_id", *(c for c in columns if c != "run_id")]
+
+        def read(file: Path) -> pa.Table:
+            table = self._written.get(file)
+            if table is None:
+                return pq.read_table(file, columns=wanted)
+            return table if wanted is None else table.select(wanted)
+
         try:
-            tables = [pq.read_table(f, columns=wanted) for f in files]
+            tables = [read(f) for f in files]
             frame: pd.DataFrame = pa.concat_tables(tables, promote_options="permissive").to_pandas()
         except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
             frames = [pd.read_parquet(f, columns=wanted) for f in files]
@@ -98,31 +111,54 @@ class ResultsStore:
         return set() if frame.empty else set(frame["run_id"])
 
     def write_table(self, table: pd.DataFrame) -> None:
-        """``results.parquet`` and ``results.csv``, each replaced atomically."""
-        for name in ("results.parquet", "results.csv"):
-            final = self.out / name
-            tmp = self.out / f".{name}.{uuid.uuid4().hex}.tmp"
-            if name.endswith(".csv"):
-                _write_csv(table, tmp)
-            else:
-                repeated = [c for c in table.columns if c not in _UNIQUE]
-                table.to_parquet(tmp, index=False, use_dictionary=repeated)
-            os.replace(tmp, final)
+        """``results.parquet`` and ``results.csv``, each replaced atomically; written at
+        the same time (pyarrow's writers release the GIL)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        import pyarrow as pa
+
+        try:
+            arrow: pa.Table | None = pa.Table.from_pandas(table, preserve_index=False)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+            arrow = None  # mixed types in a column: pandas writes both
+        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="curvtrack-table") as pool:
+            done = [
+                pool.submit(self._replace, name, table, arrow)
+                for name in ("results.parquet", "results.csv")
+            ]
+            for future in done:
+                future.result()
+
+    def _replace(self, name: str, table: pd.DataFrame, arrow: Any) -> None:
+        import pyarrow.parquet as pq
+
+        final = self.out / name
+        tmp = self.out / f".{name}.{uuid.uuid4().hex}.tmp"
+        repeated = [c for c in table.columns if c not in _UNIQUE]
+        if name.endswith(".csv"):
+            _write_csv(table, arrow, tmp)
+        elif arrow is not None:
+            pq.write_table(arrow, tmp, use_dictionary=repeated)
+        else:
+            table.to_parquet(tmp, index=False, use_dictionary=repeated)
+        os.replace(tmp, final)
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         atomic_write_text(self.out / "manifest.json", json.dumps(manifest, indent=2, default=str))
 
 
-def _write_csv(table: pd.DataFrame, file: Path) -> None:
+def _write_csv(table: pd.DataFrame, arrow: Any, file: Path) -> None:
     """``table`` as CSV: by pyarrow's writer (fast), quoting only where needed, as pandas
-    does; by pandas when a column does not convert."""
+    does; by pandas when a column does not convert, or pyarrow would write it otherwise."""
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
+    if arrow is None or any(
+        pa.types.is_boolean(t) or pa.types.is_nested(t) for t in arrow.schema.types
+    ):
+        table.to_csv(file, index=False)
+        return
     try:
-        arrow = pa.Table.from_pandas(table, preserve_index=False)
-        if any(pa.types.is_boolean(t) or pa.types.is_nested(t) for t in arrow.schema.types):
-            raise pa.ArrowInvalid("pandas writes these its own way")
         pcsv.write_csv(arrow, file, pcsv.WriteOptions(quoting_style="needed"))
     except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
         table.to_csv(file, index=False)

@@ -19,6 +19,7 @@ track config and its content hash, the ``run_id`` that makes resume possible.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import math
 from collections.abc import Iterator, Mapping
@@ -160,15 +161,31 @@ class Study:
         fails a check) takes the full validation, which gives the same resolved config and
         id (``tests/test_sweep_speed.py`` compares the two).
         """
+        return Expansion.join(list(self.iter_columns(len(self.points()) or 1)))
+
+    def iter_columns(self, size: int, first: int | None = None) -> Iterator[Expansion]:
+        """:meth:`expand_columns` for ``size`` settings at a time (``first`` for the first
+        chunk), so that a sweep can run the first runs while the rest expand."""
         points = self.points()
+        templates = [_Template.of(self, path) for _, path in self.paths]
+        start, step = 0, first or size
+        while start < len(points) or start == 0:
+            stop = min(len(points), start + step)
+            yield self._expand_range(start, stop, templates)
+            start, step = stop, size
+            if stop >= len(points):
+                break
+
+    def _expand_range(self, start: int, stop: int, templates: list[_Template | None]) -> Expansion:
+        points = self.points()[start:stop]
         n_paths = len(self.paths)
         size = len(points) * n_paths
+        offset = start * n_paths
         run_ids = [""] * size
         errors = [""] * size
         configs: list[Mapping[str, Any] | None] = [None] * size
         quick: list[QuickRuns] = []
-        for p, (path_name, path) in enumerate(self.paths):
-            template = _Template.of(self, path)
+        for p, ((path_name, path), template) in enumerate(zip(self.paths, templates, strict=True)):
             taken: set[int] = set()
             if template is not None:
                 block = template.resolve_many(path_name, points, p, n_paths)
@@ -191,10 +208,11 @@ class Study:
         return Expansion(
             run_ids=run_ids,
             paths=[name for name, _ in self.paths] * len(points),
-            points=[i for i in range(len(points)) for _ in range(n_paths)],
+            points=[start + i for i in range(len(points)) for _ in range(n_paths)],
             errors=errors,
             configs=configs,
-            quick=tuple(quick),
+            quick=tuple(block.shifted(offset) for block in quick),
+            offset=offset,
         )
 
 
@@ -210,11 +228,30 @@ class Expansion:
     #: The resolved config of each run that is neither invalid nor in a quick block.
     configs: list[Mapping[str, Any] | None]
     quick: tuple[QuickRuns, ...]
+    #: The index of the first run in the whole study (a chunk of :meth:`Study.iter_columns`
+    #: has its runs from here on; its blocks' ``rows`` are indices in the whole study).
+    offset: int = 0
+
+    @staticmethod
+    def join(parts: list[Expansion]) -> Expansion:
+        """One expansion of consecutive chunks (their runs' indices already global)."""
+        if len(parts) == 1:
+            return parts[0]
+        return Expansion(
+            run_ids=[v for part in parts for v in part.run_ids],
+            paths=[v for part in parts for v in part.paths],
+            points=[v for part in parts for v in part.points],
+            errors=[v for part in parts for v in part.errors],
+            configs=[v for part in parts for v in part.configs],
+            quick=tuple(block for part in parts for block in part.quick),
+            offset=parts[0].offset,
+        )
 
     def config(self, k: int) -> Mapping[str, Any] | None:
-        """Run ``k``'s resolved config (None for an invalid one)."""
-        if self.configs[k] is not None or self.errors[k]:
-            return self.configs[k]
+        """The resolved config of the study's run ``k`` (None for an invalid one)."""
+        local = k - self.offset
+        if self.configs[local] is not None or self.errors[local]:
+            return self.configs[local]
         for block in self.quick:
             j = block.position(k)
             if j is not None:
@@ -237,6 +274,12 @@ class QuickRuns:
     run_ids: list[str]
     tracker: dict[str, list[Any]]  # every tracker key, one value a run
     texts: list[str]
+
+    def shifted(self, offset: int) -> QuickRuns:
+        """The block with its runs' indices moved by ``offset`` (a chunk's first run)."""
+        if not offset:
+            return self
+        return dataclasses.replace(self, rows=[k + offset for k in self.rows])
 
     def position(self, k: int) -> int | None:
         if not hasattr(self, "_positions"):
@@ -499,8 +542,13 @@ def _probe(study: Study, name: str) -> Value:
 
 
 def _check_keys(study: Study) -> None:
-    """Every varied key must exist in a track config: probe it on the base config."""
+    """Every varied key must exist in a track config: probe it on the base config (a key
+    of the tracker section is known without)."""
+    from curvtrack.config import TRACKER_KEYS
+
     for name in study.parameter_names:
+        if name.startswith(_TRACKER_PREFIX) and name[len(_TRACKER_PREFIX) :] in TRACKER_KEYS:
+            continue
         raw = study.config_for({name: _probe(study, name)}, study.paths[0][1])
         try:
             config_from_dict(raw, origin=study.name)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from curvtrack.cli import main
 
 
@@ -18,7 +20,18 @@ def test_bench_quick_writes_every_figure(tmp_path: Path) -> None:
     assert {"paper", "waypoints", "runs"} <= set(result["sweep_runs_per_s"])
     assert len(result["scaling_runs"]["runs_per_s"]) == 3
     assert result["scaling_runs"]["shape"] in ("flat", "not flat")
+    scaling = result["scaling_runs"]
+    # The fit of seconds = fixed + per_run * runs goes through the measured points' mean.
+    mean_runs = sum(scaling["runs"]) / 3
+    assert scaling["fixed_s"] + scaling["per_run_s"] * mean_runs == pytest.approx(
+        sum(scaling["seconds"]) / 3
+    )
+    assert [n / t for n, t in zip(scaling["runs"], scaling["seconds"], strict=True)] == (
+        pytest.approx(scaling["runs_per_s"])
+    )
     assert result["shell_loop_1000"]["extrapolated"] is True
     assert result["shell_loop_1000"]["ratio"] > 0
     assert len(result["path_length_scaling"]["seconds_per_run"]) == 3
-    assert {"parent", "largest_worker", "runs"} <= set(result["peak_memory_mb"])
+    memory = result["peak_memory_mb"]
+    assert {"parent", "parent_one_run", "per_run_kb", "largest_worker", "runs"} <= set(memory)
+    assert memory["largest_worker"] == 0  # tracker values only: no worker processes

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 
+import numpy as np
 import pytest
 
 from curvtrack.sweep.designs import (
@@ -140,3 +141,46 @@ def test_grid_needs_num_or_step() -> None:
 def test_bad_designs(spec: object, message: str) -> None:
     with pytest.raises(StudyError, match=message):
         parse_design(spec)
+
+
+def _one_value(p: Range, u: float) -> float | int:
+    """A range's value at ``u``, one value at a time with Python floats."""
+    if p.log:
+        value = math.exp(math.log(p.low) + u * (math.log(p.high) - math.log(p.low)))
+    else:
+        value = p.low + u * (p.high - p.low)
+    if p.step is not None:
+        count = math.floor((p.high - p.low) / p.step + 1e-9)
+        value = p.low + min(round((value - p.low) / p.step), count) * p.step
+    return round(value) if p.integer else float(f"{value:.12g}")
+
+
+@pytest.mark.parametrize(
+    "parameter",
+    [
+        Range(name="a", low=3.0, high=15.0),
+        Range(name="b", low=1e-4, high=1e-2, log=True),
+        Range(name="c", low=1.0, high=9.0, step=0.5),
+        Range(name="d", low=20.0, high=400.0, integer=True),
+        Range(name="e", low=0.0, high=1.0, step=0.25, integer=True),
+        Range(name="f", low=0.1, high=0.1),
+    ],
+    ids=lambda p: p.name,
+)
+def test_a_columns_values_are_each_points_value(parameter: Range) -> None:
+    """``from_units`` on an array gives what the formula gives one value at a time, to
+    the bit: at random points, the ends, and the halfway points of a step grid."""
+    rng = np.random.default_rng(4)
+    units = np.concatenate([rng.random(4000), [0.0, 1.0, 0.5, 0.25, 0.125, 1.0 / 16]])
+    expected = [_one_value(parameter, u) for u in units.tolist()]
+    found = parameter.from_units(units)
+    assert found == expected
+    assert [type(v) for v in found] == [type(v) for v in expected]
+
+
+def test_a_categoricals_column_is_each_points_value() -> None:
+    values = ("x", "y", 3, 0.5)
+    parameter = Categorical(name="k", values=values)
+    units = np.concatenate([np.random.default_rng(5).random(1000), [0.0, 0.25, 0.999999]])
+    expected = [values[min(int(u * len(values)), len(values) - 1)] for u in units.tolist()]
+    assert parameter.from_units(units) == expected

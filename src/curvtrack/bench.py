@@ -34,14 +34,11 @@ def _shape(values: list[float], tolerance: float = 0.2) -> str:
     return "flat" if hi <= (1.0 + tolerance) * lo else "not flat"
 
 
-def _sweep_rate(
-    base: Path, path_file: Path | None, runs: int, folder: Path, *, warm: bool = False
-) -> float:
-    """Runs per second of a random sweep, end to end as ``curvtrack sweep`` runs it: the
-    study parsed and expanded, the runs on all cores, the parts, ``results.parquet`` and
-    ``results.csv`` written. ``warm``: on the pool kept from the last sweep (its start-up
-    is measured apart); otherwise a new pool is started, as a new process does."""
-    from curvtrack.sweep.engine import close_pool, run_study
+def _sweep_seconds(base: Path, path_file: Path | None, runs: int, folder: Path) -> float:
+    """Seconds of a random sweep, end to end as ``curvtrack sweep`` runs it in its process:
+    the study parsed and expanded, the runs on all cores, the parts, ``results.parquet``
+    and ``results.csv`` written (the compiled loop is loaded before)."""
+    from curvtrack.sweep.engine import run_study
     from curvtrack.sweep.study import study_from_dict
 
     data: dict[str, Any] = {
@@ -56,14 +53,17 @@ def _sweep_rate(
     }
     if path_file is not None:
         data["paths"] = [str(path_file)]
-    if not warm:
-        close_pool()
     start = time.perf_counter()
     study = study_from_dict(data, source=folder / "study.yaml")
-    out = folder / f"out-{runs}-{path_file is None}-{warm}"
+    out = folder / f"out-{runs}-{path_file is None}"
     outcome = run_study(study, out=out, fresh=True, progress=False)
     assert outcome.computed == runs, "the benchmark sweeps every run"
-    return runs / (time.perf_counter() - start)
+    return time.perf_counter() - start
+
+
+def _sweep_rate(base: Path, path_file: Path | None, runs: int, folder: Path) -> float:
+    """Runs per second of :func:`_sweep_seconds`."""
+    return runs / _sweep_seconds(base, path_file, runs, folder)
 
 
 _MEMORY_SCRIPT = """
@@ -84,17 +84,36 @@ if __name__ == "__main__":
 
 def _sweep_memory(base: Path, runs: int, folder: Path) -> dict[str, Any]:
     """The peak resident memory of a sweep of ``runs`` in a process of its own, as
-    ``curvtrack sweep`` runs it: the parent's and the largest worker's."""
+    ``curvtrack sweep`` runs it: the parent's and the largest worker's (none when every
+    run took the fast lane), and the parent's before the sweep (imports, compiled loop)."""
     script = folder / "memory.py"
     script.write_text(_MEMORY_SCRIPT)
-    done = subprocess.run(
-        [sys.executable, str(script), str(base), str(runs), str(folder / "memory")],
-        check=True,
-        capture_output=True,
-        text=True,
-    )
-    parent, worker = json.loads(done.stdout.strip().splitlines()[-1])
-    return {"runs": runs, "parent": parent / 1024, "largest_worker": worker / 1024}
+    found = []
+    for n in (1, runs):
+        done = subprocess.run(
+            [sys.executable, str(script), str(base), str(n), str(folder / f"memory-{n}")],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        found.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    (start, _), (parent, worker) = found
+    return {
+        "runs": runs,
+        "parent": parent / 1024,
+        "parent_one_run": start / 1024,
+        "per_run_kb": (parent - start) / runs,
+        "largest_worker": worker / 1024,
+    }
+
+
+def _fit(runs: list[int], seconds: list[float]) -> tuple[float, float]:
+    """``seconds = fixed + per_run * runs`` by least squares."""
+    n = len(runs)
+    mx, my = sum(runs) / n, sum(seconds) / n
+    sxx = sum((x - mx) ** 2 for x in runs)
+    per_run = sum((x - mx) * (y - my) for x, y in zip(runs, seconds, strict=True)) / sxx
+    return my - per_run * mx, per_run
 
 
 def _sine_path(folder: Path) -> Path:
@@ -139,27 +158,37 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     from curvtrack.sweep.engine import close_pool, start_pool
 
     sizes = [500, 2000, 5000] if quick else [1000, 10000, 100000]
+    repeats = [5, 3, 1] if quick else [7, 3, 1]
     big = 2000 if quick else 20000
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        start_pool()  # once, so that numba's cache is filled before anything is timed
-        close_pool()
+        _sweep_seconds(base, None, 100, folder)  # the first sweep's imports, not timed
         result["sweep_runs_per_s"] = {
             "runs": big,
-            "includes": "a new worker pool (or none, when in process is faster), expansion, the "
-            "runs, the parts and the tables",
+            "includes": "parsing and expanding the study, the runs on all cores, the parts "
+            "and the tables, in one process with the compiled loop loaded",
             "paper": _sweep_rate(base, None, big, folder),
             "waypoints": _sweep_rate(base, _sine_path(folder), big, folder),
         }
-        close_pool()
-        result["pool_startup_s"] = start_pool()
-        rates = [_sweep_rate(base, None, n, folder, warm=True) for n in sizes]
+        seconds = [
+            statistics.median(_sweep_seconds(base, None, n, folder) for _ in range(k))
+            for n, k in zip(sizes, repeats, strict=True)
+        ]
+        rates = [n / t for n, t in zip(sizes, seconds, strict=True)]
+        fixed, per_run = _fit(sizes, seconds)
         result["scaling_runs"] = {
             "runs": sizes,
+            "repeats": repeats,
+            "seconds": seconds,
             "runs_per_s": rates,
-            "includes": "expansion, the runs, the parts and the tables, on a warm pool",
+            "includes": "the same as the sweep above; the median of the repeats",
+            "fixed_s": fixed,
+            "per_run_s": per_run,
             "shape": _shape(rates),
         }
+        # Runs that vary more than tracker values go to worker processes.
+        close_pool()
+        result["pool_startup_s"] = start_pool()
         close_pool()
         result["peak_memory_mb"] = _sweep_memory(base, sizes[-1], folder)
 
@@ -172,7 +201,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
             )
         per_process = (time.perf_counter() - start) / processes
         loop = 1000 * per_process
-        sweep = 1000 / result["sweep_runs_per_s"]["paper"]
+        sweep = statistics.median(_sweep_seconds(base, None, 1000, folder) for _ in range(3))
         result["shell_loop_1000"] = {
             "processes_timed": processes,
             "extrapolated": True,
@@ -216,18 +245,21 @@ def format_bench(result: dict[str, Any]) -> str:
         f"fast {one['fast']:.3f} ms",
         f"sweep of {sw['runs']} random runs, end to end as `curvtrack sweep` runs it: "
         f"paper path {sw['paper']:.0f} runs/s, waypoint path {sw['waypoints']:.0f} runs/s",
-        f"worker pool start-up: {result['pool_startup_s']:.2f} s",
-        "scaling, on a warm pool: "
+        "scaling: "
         + ", ".join(
             f"{n} runs {r:.0f} runs/s" for n, r in zip(sc["runs"], sc["runs_per_s"], strict=True)
         )
-        + f" ({sc['shape']})",
-        f"peak memory of the {mem['runs']}-run sweep: parent {mem['parent']:.0f} MB, "
+        + f" ({sc['shape']}; a sweep costs {1e3 * sc['fixed_s']:.0f} ms"
+        f" + {1e6 * sc['per_run_s']:.1f} us a run)",
+        f"peak memory of the {mem['runs']}-run sweep: {mem['parent']:.0f} MB "
+        f"(one run: {mem['parent_one_run']:.0f} MB; {mem['per_run_kb']:.1f} kB a run), "
         + (
             f"largest worker {mem['largest_worker']:.0f} MB"
             if mem["largest_worker"]
-            else "no workers (it ran in process)"
+            else "no worker processes"
         ),
+        f"worker pool start-up (for runs that vary more than tracker values): "
+        f"{result['pool_startup_s']:.2f} s",
         f"1000 runs as a shell loop of `curvtrack track`: {loop['seconds']:.0f} s "
         f"(extrapolated from {loop['processes_timed']} processes) against "
         f"{loop['sweep_seconds']:.2f} s "

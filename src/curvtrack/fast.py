@@ -168,8 +168,11 @@ def settings_matrix(tracker: Mapping[str, Sequence[Any]], lam0: float, mu0: floa
     n = len(tracker["position_error_limit"])
     out = np.empty((n, k.N_SETTINGS))
 
-    def choice(key: str, value: str) -> list[float]:
-        return [1.0 if str(v) == value else 0.0 for v in tracker[key]]
+    def choice(key: str, value: str) -> list[float] | float:
+        column = tracker[key]
+        if len(set(map(str, column))) == 1:  # the base's choice, as a rule
+            return 1.0 if str(column[0]) == value else 0.0
+        return [1.0 if str(v) == value else 0.0 for v in column]
 
     out[:, k.S_LIMIT_E] = tracker["position_error_limit"]
     out[:, k.S_LIMIT_T] = list(map(math.radians, tracker["tangential_error_limit_deg"]))

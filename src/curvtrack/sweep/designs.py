@@ -54,8 +54,13 @@ class Categorical:
         return list(self.values)
 
     def from_unit(self, u: float) -> Value:
-        k = min(int(u * len(self.values)), len(self.values) - 1)
-        return self.values[k]
+        return self.from_units(np.array([u]))[0]
+
+    def from_units(self, units: np.ndarray) -> list[Value]:
+        """The value at each point of ``[0, 1)``: ``values[min(int(u * n), n - 1)]``."""
+        n = len(self.values)
+        index = np.minimum((units * n).astype(np.int64), n - 1)
+        return [self.values[k] for k in index.tolist()]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -115,14 +120,31 @@ class Range:
         return out
 
     def from_unit(self, u: float) -> Value:
+        return self.from_units(np.array([u]))[0]
+
+    def from_units(self, units: np.ndarray) -> list[Value]:
+        """The value at each point of ``[0, 1]``: ``low + u (high - low)`` (of the logs,
+        when ``log``), on the ``step`` grid when there is one, cast as :meth:`grid` casts.
+
+        Array arithmetic where it is IEEE's (the same bits as one value at a time),
+        ``math.exp`` for the exponential (numpy's may differ in the last bit).
+        """
         if self.log:
-            value = math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+            lo = math.log(self.low)
+            inner = lo + units * (math.log(self.high) - lo)
+            values = np.array([math.exp(v) for v in inner.tolist()])
         else:
-            value = self.low + u * (self.high - self.low)
+            values = self.low + units * (self.high - self.low)
         if self.step is not None:
             count = math.floor((self.high - self.low) / self.step + 1e-9)
-            value = self.low + min(round((value - self.low) / self.step), count) * self.step
-        return self._cast(value)
+            # np.rint rounds half to even, as round() does.
+            values = self.low + np.minimum(np.rint((values - self.low) / self.step), count) * (
+                self.step
+            )
+        if self.integer:
+            return [round(v) for v in values.tolist()]
+        # Round away float noise so that equal settings hash equally across designs.
+        return [float(f"{v:.12g}") for v in values.tolist()]
 
 
 Parameter = Categorical | Range
@@ -212,9 +234,9 @@ class _SampledDesign(Design):
         if not parameters:
             raise StudyError("parameters: a sampled design needs at least one parameter")
         unit = self._unit(len(parameters))
-        return [
-            {p.name: p.from_unit(float(row[j])) for j, p in enumerate(parameters)} for row in unit
-        ]
+        names = [p.name for p in parameters]
+        columns = [p.from_units(unit[:, j]) for j, p in enumerate(parameters)]
+        return [dict(zip(names, row, strict=True)) for row in zip(*columns, strict=True)]
 
 
 @dataclass(frozen=True, kw_only=True)

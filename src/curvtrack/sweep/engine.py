@@ -105,13 +105,20 @@ def _git_commit(folder: Path) -> str | None:
 
 
 def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.DataFrame:
-    """The results table of the current design: one row per run, in design order."""
+    """The results table of the current design: one row per run, in design order.
+
+    A run's config is its resolved config's text, from the design (the stored rows need
+    not keep it: their ``run_id`` is its hash), empty for an invalid config.
+    """
     names = study.parameter_names
     points = study.points()
     columns: dict[str, list[Any]] = {"run_id": expansion.run_ids, "path": expansion.paths}
     for name in names:
         if name not in columns:
             columns[name] = [points[i].get(name) for i in expansion.points]
+    if "config" in stored:
+        stored = stored.drop(columns="config")
+    config = pd.Series(expansion.config_texts(), dtype="str")
     if not stored.empty:
         # A stored value wins over the spec's, as for the path and the parameters.
         stored = stored.drop_duplicates("run_id", keep="last")
@@ -142,7 +149,8 @@ def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.
         table.loc[pending, "error"] = errors[pending]
         table["engine"] = table["engine"].astype(object)
         table.loc[pending, "engine"] = ""
-    for col in (*METRICS, "status", "error", "engine", "wall_time_s", "config"):
+    table["config"] = config
+    for col in (*METRICS, "status", "error", "engine", "wall_time_s"):
         if col not in table:
             table[col] = np.nan
     for col in _INT_METRICS:

@@ -56,7 +56,11 @@ def lanes_of(
         return None, list(positions)
     arm, path, lam0, mu0, margin, err0 = setup
     chosen = np.asarray(positions, dtype=np.int64)
-    tracker = {key: [column[j] for j in positions] for key, column in block.tracker.items()}
+    every = len(positions) == len(block.run_ids)  # positions are increasing: all of them
+    tracker = {
+        key: column if every else [column[j] for j in positions]
+        for key, column in block.tracker.items()
+    }
     settings = settings_matrix(tracker, lam0, mu0)
     take = (margin > settings[:, k.S_BOUNDARY]) & ~(err0 > settings[:, k.S_LIMIT_E])
     lane = Lane(block=block, setup=(arm, path), positions=chosen[take], settings=settings[take])
@@ -220,6 +224,5 @@ def _rows(
     columns.update(found)
     columns["engine"] = ["fast"] * n
     columns["wall_time_s"] = np.full(n, seconds / max(len(positions) + len(left), 1))
-    columns["config"] = [block.config_text(j) for j in take]
     rows = [reference(block.run_ids[j], block.config(j)) for j in left]
     return columns, rows

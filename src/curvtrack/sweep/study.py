@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from curvtrack.config import (
@@ -247,6 +248,15 @@ class Expansion:
             offset=parts[0].offset,
         )
 
+    def config_texts(self) -> list[str]:
+        """Each run's :func:`~curvtrack.config.config_text` (empty for an invalid run), in
+        order: the quick blocks' from their templates, without a config object."""
+        texts = ["" if config is None else config_text(config) for config in self.configs]
+        for block in self.quick:
+            for j, k in enumerate(block.rows):
+                texts[k - self.offset] = block.config_text(j)
+        return texts
+
     def config(self, k: int) -> Mapping[str, Any] | None:
         """The resolved config of the study's run ``k`` (None for an invalid one)."""
         local = k - self.offset
@@ -301,6 +311,13 @@ class QuickRuns:
 _TRACKER_PREFIX = "tracker."
 
 
+def _pick(values: list[Any], chosen: list[int]) -> list[Any]:
+    """``values`` at ``chosen`` (increasing indices); the list itself when that is all."""
+    if len(chosen) == len(values):
+        return values
+    return [values[j] for j in chosen]
+
+
 class _Template:
     """The resolved config of the base on one path, ready to take tracker values."""
 
@@ -342,6 +359,8 @@ class _Template:
         here without that validation (the right type, finite)."""
         kind = self.kinds[key]
         if kind is float:
+            if all(type(v) is float for v in values) and np.isfinite(values).all():
+                return values, [True] * len(values)  # a range's values: finite floats
             ok = [(type(v) is float or type(v) is int) and math.isfinite(v) for v in values]
             return [float(v) if good else v for v, good in zip(values, ok, strict=True)], ok
         if kind is int:
@@ -374,15 +393,14 @@ class _Template:
                 ok = [a and b for a, b in zip(ok, good, strict=True)]
             keep = [j for j, good in enumerate(ok) if good]
             columns = {
-                key: [varied[key][j] for j in keep] if key in varied else [base] * len(keep)
+                key: _pick(varied[key], keep) if key in varied else [base] * len(keep)
                 for key, base in self.tracker.items()
             }
-            valid = valid_settings(columns).tolist()
-            keep = [j for j, good in zip(keep, valid, strict=True) if good]
-            columns = {
-                key: [values[j] for j, good in enumerate(valid) if good]
-                for key, values in columns.items()
-            }
+            valid = valid_settings(columns)
+            if not valid.all():
+                chosen = np.flatnonzero(valid).tolist()
+                keep = [keep[j] for j in chosen]
+                columns = {key: _pick(values, chosen) for key, values in columns.items()}
             block_texts = self._texts(columns, list(varied))
             for key, values in columns.items():
                 tracker[key].extend(values)

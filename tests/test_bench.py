@@ -35,3 +35,27 @@ def test_bench_quick_writes_every_figure(tmp_path: Path) -> None:
     memory = result["peak_memory_mb"]
     assert {"parent", "parent_one_run", "per_run_kb", "largest_worker", "runs"} <= set(memory)
     assert memory["largest_worker"] == 0  # tracker values only: no worker processes
+
+
+def test_the_lockstep_prototype_runs_and_agrees_with_the_reference(tmp_path: Path) -> None:
+    """The measured alternative to compiling (README, Speed): it runs, and on the settings
+    it checks it takes the reference's steps and corrections (no time is asserted)."""
+    import subprocess
+    import sys
+
+    script = Path(__file__).parents[1] / "benchmarks" / "lockstep.py"
+    out = tmp_path / "lockstep.json"
+    subprocess.run(
+        [sys.executable, str(script), "--quick", "--out", str(out)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    result = json.loads(out.read_text())
+    check = result["check"]
+    assert check["lockstep_agree_steps"] == check["runs"] == 50
+    assert check["lockstep_agree_corrections"] == check["runs"]
+    (timing,) = result["timing"]
+    assert timing["lockstep"]["agree_with_compiled_steps_and_corrections"] == timing["runs"]
+    assert timing["lockstep"]["runs_per_s_best"] > 0
+    assert timing["compiled"]["runs_per_s_best"] > 0

@@ -68,10 +68,11 @@ def lanes_of(
 
 
 def chunk_size(runs: int, workers: int) -> int:
-    """Runs a chunk: enough that a chunk's overheads (some 50 us) are small against its
-    runs (about 50 us each), few enough that every thread gets a dozen chunks or more (runs
-    differ in length: the last chunks must be short) and Ctrl-C waits little."""
-    return max(16, min(2000, math.ceil(runs / (16 * workers))))
+    """Runs a chunk: enough that a chunk's overheads (some 200 us of array work in this
+    thread) are small against its runs (about 50 us each), few enough that every thread
+    gets eight chunks or more (runs differ in length: the last chunks must be short) and
+    Ctrl-C waits little."""
+    return max(32, min(2000, math.ceil(runs / (8 * workers))))
 
 
 class LaneRunner:

@@ -287,3 +287,37 @@ def test_the_manifests_commit_is_gits_on_a_branch_packed_and_detached(tmp_path: 
     git("checkout", "-q", first)
     assert _git_commit(inner) == first
     assert _git_commit(Path("/")) is None
+
+
+def test_an_expansion_in_chunks_is_the_whole_expansion(write_study: Callable[..., Path]) -> None:
+    """Chunks of 3, 6, 7, 7, ... settings (quick and full validation, two paths, invalid
+    values) join to the expansion made at once: the same runs, ids, configs and texts."""
+    from curvtrack.sweep.study import Expansion
+
+    study = load_study(
+        write_study(
+            """
+            name: chunks
+            base: {configs}/paper_table1.yaml
+            design: {{type: random, samples: 40, seed: 2}}
+            parameters:
+              tracker.position_error_limit: {{low: 3, high: 15}}
+              tracker.increment_large_deg: {{low: 0.2, high: 3.0}}
+            paths: [{configs}/paths/paper.yaml, {configs}/paths/sine.yaml]
+            """
+        )
+    )
+    whole = study.expand_columns()
+    chunks = list(study.iter_columns(7, first=3))
+    assert [len(c.run_ids) // 2 for c in chunks] == [3, 6, 7, 7, 7, 7, 3]
+    joined = Expansion.join(chunks)
+    for field in ("run_ids", "paths", "points", "errors", "configs"):
+        assert getattr(joined, field) == getattr(whole, field), field
+    assert joined.config_texts() == whole.config_texts()
+    assert any(whole.errors)  # an increment_large_deg below increment_small_deg
+    assert not all(whole.errors)
+    for k, run_id in enumerate(whole.run_ids):
+        config = joined.config(k)
+        assert config == whole.config(k)
+        if config is not None:
+            assert run_id_of(config) == run_id

@@ -67,19 +67,31 @@ def _sweep_rate(base: Path, path_file: Path | None, runs: int, folder: Path) -> 
 
 
 _MEMORY_SCRIPT = """
-import json, resource, sys
+import json, sys
 from pathlib import Path
-from curvtrack.bench import _sweep_rate
+from curvtrack.bench import _peak_rss_kb, _sweep_rate
 from curvtrack.sweep import engine
 if __name__ == "__main__":
     _sweep_rate(Path(sys.argv[1]), None, int(sys.argv[2]), Path(sys.argv[3]))
-    # Each worker's own peak (a child's RUSAGE_CHILDREN figure would include the memory
-    # of the parent it was forked from).
-    pools = list(engine._POOL.values())  # none when the sweep ran in process
-    workers = [p.submit(resource.getrusage, resource.RUSAGE_SELF) for p in pools * 16]
-    worker = max((f.result().ru_maxrss for f in workers), default=0)
-    print(json.dumps([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, worker]))
+    pools = list(engine._POOL.values())  # none when every run took the fast lane
+    workers = [p.submit(_peak_rss_kb) for p in pools * 16]
+    worker = max((f.result() for f in workers), default=0)
+    print(json.dumps([_peak_rss_kb(), worker]))
 """
+
+
+def _peak_rss_kb() -> int:
+    """This process's peak resident memory (kB): Linux's ``VmHWM``, which starts afresh at
+    ``exec``; ``ru_maxrss`` elsewhere (on Linux it keeps the peak of the process that
+    forked this one, so a benchmark that has run big sweeps would see its own peak)."""
+    status = Path("/proc/self/status")
+    if status.exists():
+        for line in status.read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    import resource
+
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
 def _sweep_memory(base: Path, runs: int, folder: Path) -> dict[str, Any]:

@@ -165,17 +165,19 @@ class Study:
         return Expansion.join(list(self.iter_columns(len(self.points()) or 1)))
 
     def iter_columns(self, size: int, first: int | None = None) -> Iterator[Expansion]:
-        """:meth:`expand_columns` for ``size`` settings at a time (``first`` for the first
-        chunk), so that a sweep can run the first runs while the rest expand."""
+        """:meth:`expand_columns` a chunk of settings at a time, so that a sweep can run the
+        first runs while the rest expand: ``first`` settings (default ``size``), then twice
+        as many each time up to ``size`` (each chunk's runs keep the threads busy while
+        the next, larger chunk expands)."""
         points = self.points()
         templates = [_Template.of(self, path) for _, path in self.paths]
         start, step = 0, first or size
-        while start < len(points) or start == 0:
+        while True:
             stop = min(len(points), start + step)
             yield self._expand_range(start, stop, templates)
-            start, step = stop, size
             if stop >= len(points):
                 break
+            start, step = stop, min(2 * step, size)
 
     def _expand_range(self, start: int, stop: int, templates: list[_Template | None]) -> Expansion:
         points = self.points()[start:stop]

@@ -321,3 +321,24 @@ def test_an_expansion_in_chunks_is_the_whole_expansion(write_study: Callable[...
         assert config == whole.config(k)
         if config is not None:
             assert run_id_of(config) == run_id
+
+
+@pytest.mark.parametrize("rows", [0, 1, 2, 7])
+def test_the_csv_written_in_halves_is_the_csv_written_at_once(tmp_path: Path, rows: int) -> None:
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    table = pd.DataFrame(
+        {
+            "run_id": [f"r{k}" for k in range(rows)],
+            "steps": pd.array([k if k % 3 else None for k in range(rows)], dtype="Int64"),
+            "config": [json.dumps({"a": [k, 1.5], "b": 'x,"y"'}) for k in range(rows)],
+        }
+    )
+    ResultsStore(tmp_path).write_table(table)
+    whole = pa.BufferOutputStream()
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    pcsv.write_csv(arrow, whole, pcsv.WriteOptions(quoting_style="needed"))
+    assert (tmp_path / "results.csv").read_bytes() == whole.getvalue().to_pybytes()
+    back = pd.read_parquet(tmp_path / "results.parquet")
+    pd.testing.assert_frame_equal(back, table)

@@ -104,21 +104,35 @@ def _git_commit(folder: Path) -> str | None:
     return None
 
 
-def materialize(study: Study, expansion: Expansion, stored: pd.DataFrame) -> pd.DataFrame:
-    """The results table of the current design: one row per run, in design order.
+def design_columns(study: Study, expansion: Expansion) -> dict[str, Any]:
+    """The columns of the results table that come from the design: ``run_id``, ``path``,
+    the varied parameters and ``config`` (each run's resolved config's text; the stored
+    rows need not keep it: their ``run_id`` is its hash; empty for an invalid config)."""
+    import pyarrow as pa
 
-    A run's config is its resolved config's text, from the design (the stored rows need
-    not keep it: their ``run_id`` is its hash), empty for an invalid config.
-    """
-    names = study.parameter_names
     points = study.points()
-    columns: dict[str, list[Any]] = {"run_id": expansion.run_ids, "path": expansion.paths}
-    for name in names:
+    columns: dict[str, Any] = {"run_id": expansion.run_ids, "path": expansion.paths}
+    for name in study.parameter_names:
         if name not in columns:
             columns[name] = [points[i].get(name) for i in expansion.points]
+    # By Arrow: pandas checks each of these long texts when it makes a text column itself.
+    columns["config"] = pa.array(expansion.config_texts(), pa.string()).to_pandas()
+    return columns
+
+
+def materialize(
+    study: Study,
+    expansion: Expansion,
+    stored: pd.DataFrame,
+    design: dict[str, Any] | None = None,
+) -> pd.DataFrame:
+    """The results table of the current design: one row per run, in design order
+    (``design``: :func:`design_columns`, when made already)."""
+    names = study.parameter_names
+    columns = dict(design_columns(study, expansion) if design is None else design)
+    config = columns.pop("config")
     if "config" in stored:
         stored = stored.drop(columns="config")
-    config = pd.Series(expansion.config_texts(), dtype="str")
     if not stored.empty:
         # A stored value wins over the spec's, as for the path and the parameters.
         stored = stored.drop_duplicates("run_id", keep="last")
@@ -292,6 +306,7 @@ def run_study(
     # at once: the first runs start after a few hundred settings, not the whole study.
     chunks = study.iter_columns(_EXPAND_CHUNK, first=_EXPAND_FIRST)
     parts: list[Expansion] = []
+    design: dict[str, Any] | None = None
     slow: list[tuple[str, Mapping[str, Any]]] = []
     invalid = 0
     interrupted = False
@@ -306,6 +321,9 @@ def run_study(
                     chunk, done, seen, lanes if fast_lane else None, slow, store
                 )
                 lanes.poll()
+            # While the threads finish: the table's columns that the design gives.
+            expansion = Expansion.join(parts)
+            design = design_columns(study, expansion)
             lanes.finish()
         if slow and _use_pool(len(slow), workers, engine, startup):
             batch_size = _batch_size(_PER_RUN_GUESS_S, batch_seconds, len(slow), workers)
@@ -331,9 +349,10 @@ def run_study(
     finally:
         bar.close()
         computed = store.rows_written - invalid
-        parts.extend(chunks)  # an interrupted sweep's table still lists every run
-        expansion = Expansion.join(parts)
-        table = materialize(study, expansion, store.load())
+        if design is None:
+            parts.extend(chunks)  # an interrupted sweep's table still lists every run
+            expansion = Expansion.join(parts)
+        table = materialize(study, expansion, store.load(), design)
         store.write_table(table)
         skipped = len(expansion.run_ids) - len(seen)
         store.write_manifest(

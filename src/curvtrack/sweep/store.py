@@ -112,7 +112,7 @@ class ResultsStore:
 
     def write_table(self, table: pd.DataFrame) -> None:
         """``results.parquet`` and ``results.csv``, each replaced atomically; written at
-        the same time (pyarrow's writers release the GIL)."""
+        the same time, the CSV in two halves (pyarrow's writers release the GIL)."""
         from concurrent.futures import ThreadPoolExecutor
 
         import pyarrow as pa
@@ -121,44 +121,68 @@ class ResultsStore:
             arrow: pa.Table | None = pa.Table.from_pandas(table, preserve_index=False)
         except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
             arrow = None  # mixed types in a column: pandas writes both
-        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="curvtrack-table") as pool:
-            done = [
-                pool.submit(self._replace, name, table, arrow)
-                for name in ("results.parquet", "results.csv")
-            ]
-            for future in done:
-                future.result()
+        with ThreadPoolExecutor(max_workers=3, thread_name_prefix="curvtrack-table") as pool:
+            parquet = pool.submit(self._write_parquet, table, arrow)
+            self._write_csv(table, arrow, pool)
+            parquet.result()
 
-    def _replace(self, name: str, table: pd.DataFrame, arrow: Any) -> None:
+    def _write_parquet(self, table: pd.DataFrame, arrow: Any) -> None:
         import pyarrow.parquet as pq
 
+        repeated = [c for c in table.columns if c not in _UNIQUE]
+
+        def write(tmp: Path) -> None:
+            if arrow is not None:
+                pq.write_table(arrow, tmp, use_dictionary=repeated)
+            else:
+                table.to_parquet(tmp, index=False, use_dictionary=repeated)
+
+        self._replace("results.parquet", write)
+
+    def _write_csv(self, table: pd.DataFrame, arrow: Any, pool: Any) -> None:
+        """By pyarrow's writer (fast), quoting only where needed, as pandas does, its two
+        halves at once; by pandas when a column does not convert, or pyarrow would write
+        it otherwise (booleans, nested values)."""
+        import pyarrow as pa
+
+        if arrow is None or any(
+            pa.types.is_boolean(t) or pa.types.is_nested(t) for t in arrow.schema.types
+        ):
+            self._replace("results.csv", lambda tmp: table.to_csv(tmp, index=False))
+            return
+        half = arrow.num_rows // 2
+        pieces = [
+            pool.submit(_csv_bytes, arrow.slice(0, half), True),
+            pool.submit(_csv_bytes, arrow.slice(half), False),
+        ]
+        try:
+            texts = [piece.result() for piece in pieces]
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+            self._replace("results.csv", lambda tmp: table.to_csv(tmp, index=False))
+            return
+
+        def write(tmp: Path) -> None:
+            with tmp.open("wb") as f:
+                for text in texts:
+                    f.write(text)
+
+        self._replace("results.csv", write)
+
+    def _replace(self, name: str, write: Any) -> None:
         final = self.out / name
         tmp = self.out / f".{name}.{uuid.uuid4().hex}.tmp"
-        repeated = [c for c in table.columns if c not in _UNIQUE]
-        if name.endswith(".csv"):
-            _write_csv(table, arrow, tmp)
-        elif arrow is not None:
-            pq.write_table(arrow, tmp, use_dictionary=repeated)
-        else:
-            table.to_parquet(tmp, index=False, use_dictionary=repeated)
+        write(tmp)
         os.replace(tmp, final)
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         atomic_write_text(self.out / "manifest.json", json.dumps(manifest, indent=2, default=str))
 
 
-def _write_csv(table: pd.DataFrame, arrow: Any, file: Path) -> None:
-    """``table`` as CSV: by pyarrow's writer (fast), quoting only where needed, as pandas
-    does; by pandas when a column does not convert, or pyarrow would write it otherwise."""
+def _csv_bytes(arrow: Any, header: bool) -> memoryview:
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
-    if arrow is None or any(
-        pa.types.is_boolean(t) or pa.types.is_nested(t) for t in arrow.schema.types
-    ):
-        table.to_csv(file, index=False)
-        return
-    try:
-        pcsv.write_csv(arrow, file, pcsv.WriteOptions(quoting_style="needed"))
-    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
-        table.to_csv(file, index=False)
+    sink = pa.BufferOutputStream()
+    options = pcsv.WriteOptions(quoting_style="needed", include_header=header)
+    pcsv.write_csv(arrow, sink, options)
+    return memoryview(sink.getvalue())

@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import hashlib
+import itertools
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -422,15 +423,15 @@ class _Template:
         )
 
     def _texts(self, columns: Mapping[str, list[Any]], varied: list[str]) -> list[str]:
-        """The tracker section's compact, key-sorted JSON of each run: a format string of the
-        fixed values with the varied ones put in (``json.dumps`` writes a float as its
-        ``repr``, an int as its ``str``)."""
-        pieces: list[str] = []
+        """The tracker section's compact, key-sorted JSON of each run: the fixed text
+        between the varied values, joined with each run's values (``json.dumps`` writes a
+        float as its ``repr``, an int as its ``str``)."""
+        segments = ["{"]  # the fixed text before each varied value, and after the last
         fields: list[list[str]] = []
-        for key in sorted(columns):
-            name = config_text(key) + ":"
+        for n, key in enumerate(sorted(columns)):
+            entry = ("," if n else "") + config_text(key) + ":"
             if key in varied:
-                pieces.append(name.replace("{", "{{").replace("}", "}}") + "{}")
+                segments[-1] += entry
                 kind = self.kinds[key]
                 values = columns[key]
                 if kind is float:
@@ -439,13 +440,17 @@ class _Template:
                     fields.append(list(map(int.__repr__, values)))
                 else:
                     fields.append([config_text(v) for v in values])
+                segments.append("")
             else:
-                text = config_text(self.tracker[key])
-                pieces.append((name + text).replace("{", "{{").replace("}", "}}"))
-        form = "{{" + ",".join(pieces) + "}}"
+                segments[-1] += entry + config_text(self.tracker[key])
+        segments[-1] += "}"
         if not fields:
-            return [form.format()] * len(next(iter(columns.values()), []))
-        return list(map(form.format, *fields))
+            return segments * len(next(iter(columns.values()), []))
+        interleaved: list[Any] = [itertools.repeat(segments[0])]
+        for values, segment in zip(fields, segments[1:], strict=True):
+            interleaved += [values, itertools.repeat(segment)]
+        # The repeats are endless: the runs' values end the zip.
+        return list(map("".join, zip(*interleaved, strict=False)))
 
 
 def _load_yaml(source: Path) -> tuple[Any, str]:

@@ -614,8 +614,35 @@ def _reach_margin(l1, l2, x, y):  # type: ignore[no-untyped-def]
     return _min((l1 + l2) - r, r - abs(l1 - l2))
 
 
+#: How far an approximate reach margin may be from ``_reach_margin``'s, relative to the arm's
+#: length: ``sqrt(x*x + y*y)`` is within a few ulps of CPython's ``hypot`` (here 1e-9 of the
+#: length is a million times that), so outside this band the comparison is decided.
+_MARGIN_BAND = 1e-9
+
+
+@_inline
+def _margin_over(l1, l2, x, y, threshold, strict):  # type: ignore[no-untyped-def]
+    """``_reach_margin(l1, l2, x, y) > threshold`` (``>=`` unless ``strict``), decided
+    without CPython's exact ``hypot`` where the approximate margin is clearly on one side:
+    the loop only compares the margin, never keeps it."""
+    r = math.sqrt(x * x + y * y)
+    approx = _min((l1 + l2) - r, r - abs(l1 - l2))
+    band = _MARGIN_BAND * (l1 + l2 + r)
+    if approx > threshold + band:
+        return True
+    if approx < threshold - band:
+        return False
+    exact = _reach_margin(l1, l2, x, y)
+    return exact > threshold if strict else exact >= threshold
+
+
 @_inline
 def _branch(mu: float) -> int:
+    # sin(mu) has the sign of mu well inside (-pi, pi): no sine needed there.
+    if 1e-3 < mu < 3.14:
+        return 1
+    if -3.14 < mu < -1e-3:
+        return -1
     s = math.sin(mu)
     return 1 if s > 0.0 else (-1 if s < 0.0 else 0)
 
@@ -793,9 +820,8 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
             return
         vx, vy = vx / norm, vy / norm
         theta = math.atan2(e[3] * vy - e[4] * vx, e[3] * vx + e[4] * vy)
-        if (
-            _reach_margin(l1, l2, cx, cy) <= st[S_BOUNDARY]
-            or _reach_margin(l1, l2, e[1], e[2]) < 0.0
+        if not _margin_over(l1, l2, cx, cy, st[S_BOUNDARY], True) or not _margin_over(
+            l1, l2, e[1], e[2], 0.0, False
         ):
             if count < record:
                 trace[count, 0] = err

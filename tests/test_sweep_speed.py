@@ -342,3 +342,32 @@ def test_the_csv_written_in_halves_is_the_csv_written_at_once(tmp_path: Path, ro
     assert (tmp_path / "results.csv").read_bytes() == whole.getvalue().to_pybytes()
     back = pd.read_parquet(tmp_path / "results.parquet")
     pd.testing.assert_frame_equal(back, table)
+
+
+def test_runs_the_compiled_loop_leaves_go_to_the_reference_in_the_fast_lane(
+    tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Rows the loop marks as not handled (here every third, by a stand-in) are run by
+    the reference, say so in the ``engine`` column, and give the rows the loop gives."""
+    from curvtrack import _kernel as k
+    from curvtrack import fast
+
+    study = _random_study(
+        write_study, "left", 30, "position_error_limit: {{low: 3, high: 12}}", "paper, sine"
+    )
+    plain = run_study(study, workers=2, out=tmp_path / "plain", progress=False).table
+    real = fast.run_matrix
+
+    def leaving(arm, path, settings):  # type: ignore[no-untyped-def]
+        out = real(arm, path, settings)
+        out[::3, k.R_STATUS] = k.UNHANDLED
+        return out
+
+    monkeypatch.setattr(fast, "run_matrix", leaving)
+    table = run_study(study, workers=2, out=tmp_path / "left", progress=False).table
+    assert set(table["engine"]) == {"fast", "reference"}
+    assert (table["engine"] == "reference").sum() >= 15
+    assert (table["status"] == "ok").all()
+    pd.testing.assert_frame_equal(
+        table.drop(columns=[*TIMING, "engine"]), plain.drop(columns=[*TIMING, "engine"])
+    )

@@ -391,7 +391,11 @@ def _queue_chunk(
 
     for block in chunk.quick:
         positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
-        lane, left = (None, positions) if lanes is None else lanes_of(block, positions, fast_setup)
+        lane, left = (
+            (None, positions)
+            if lanes is None
+            else lanes_of(block, positions, fast_setup, lanes.setups)
+        )
         if lane is not None and lanes is not None:
             lanes.submit(lane)
         slow.extend((block.run_ids[j], block.config(j)) for j in left)

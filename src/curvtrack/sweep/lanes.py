@@ -4,8 +4,8 @@ A study's runs that vary tracker values only (:class:`~curvtrack.sweep.study.Qui
 need no config object and no worker process: each path's runs become one settings matrix,
 cut into chunks that the compiled loop runs on ``workers`` threads (it holds no lock), and
 each chunk's outcomes become summary columns by array arithmetic. Nothing here is per run
-in Python but the run ids, the config texts and the runs the fast engine leaves to the
-reference (done here, one by one, and marked so).
+in Python but the run ids and the runs the fast engine leaves to the reference (done
+here, one by one, and marked so).
 
 Finished chunks are written to the store at least every ``part_seconds``, and at once on
 Ctrl-C, so an interruption loses only the chunks in flight.
@@ -34,7 +34,7 @@ class Lane:
     """The fast engine's pending runs of one quick block."""
 
     block: QuickRuns
-    setup: tuple[Any, ...]  # mechanism, path, lam0, mu0 (see ``worker.fast_setup``)
+    setup: tuple[Any, Any]  # the mechanism and the path (see ``worker.fast_setup``)
     positions: np.ndarray  # the runs' positions in the block
     settings: np.ndarray  # their rows of the settings matrix
 
@@ -43,15 +43,23 @@ def lanes_of(
     block: QuickRuns,
     positions: Sequence[int],
     fast_setup: Callable[[Mapping[str, Any]], tuple[Any, ...] | None],
+    setups: dict[int, tuple[Any, ...] | None] | None = None,
 ) -> tuple[Lane | None, list[int]]:
     """The lane of ``block``'s runs at ``positions`` that the fast engine takes, and the
     positions it leaves to the reference: all of them when it cannot run the block's
     mechanism and path, else those that fail a check of ``build_run`` that depends on the
-    settings (the reference reports it)."""
+    settings (the reference reports it). ``setups`` keeps each template's setup for the
+    next chunk of the same path (by the template's identity)."""
     from curvtrack import _kernel as k
     from curvtrack.fast import settings_matrix
 
-    setup = fast_setup(block.template.resolved)
+    key = id(block.template)
+    if setups is not None and key in setups:
+        setup = setups[key]
+    else:
+        setup = fast_setup(block.template.resolved)
+        if setups is not None:
+            setups[key] = setup
     if setup is None or not positions:
         return None, list(positions)
     arm, path, lam0, mu0, margin, err0 = setup
@@ -100,6 +108,8 @@ class LaneRunner:
         self.pending = _Pending(store, part_seconds)
         self.queue: deque[tuple[Lane, slice, Future[tuple[np.ndarray, float]]]] = deque()
         self.executor: ThreadPoolExecutor | None = None
+        #: Each path template's fast-engine setup, for :func:`lanes_of`.
+        self.setups: dict[int, tuple[Any, ...] | None] = {}
 
     def __enter__(self) -> LaneRunner:
         return self

@@ -371,3 +371,35 @@ def test_runs_the_compiled_loop_leaves_go_to_the_reference_in_the_fast_lane(
     pd.testing.assert_frame_equal(
         table.drop(columns=[*TIMING, "engine"]), plain.drop(columns=[*TIMING, "engine"])
     )
+
+
+def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
+    tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An interrupt in the middle of the expansion (the second chunk): the first chunk's
+    runs, finished or not, are all in the table as ok or pending, and so is every other."""
+    from curvtrack.sweep import study as study_module
+
+    study = _random_study(write_study, "ctrl-c", 700, "theta_gain: {{low: 0.2, high: 0.9}}")
+    real = study_module.Study._expand_range
+    calls = []
+
+    def interrupted(self, start, stop, templates):  # type: ignore[no-untyped-def]
+        calls.append(start)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(self, start, stop, templates)
+
+    monkeypatch.setattr(study_module.Study, "_expand_range", interrupted)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run_study(study, workers=2, out=out, progress=False)
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 700
+    assert set(table["status"]) <= {"ok", "pending"}
+    # At most the first chunk ran (the chunks running when the interrupt came finish).
+    assert (table["status"] == "ok").sum() <= 256
+    monkeypatch.setattr(study_module.Study, "_expand_range", real)
+    again = run_study(study, workers=2, out=out, progress=False)
+    assert (again.table["status"] == "ok").all()
+    assert again.skipped == (table["status"] == "ok").sum()

@@ -350,8 +350,12 @@ def run_study(
         bar.close()
         computed = store.rows_written - invalid
         if design is None:
-            parts.extend(chunks)  # an interrupted sweep's table still lists every run
-            expansion = Expansion.join(parts)
+            # An interrupted sweep's table still lists every run; an interrupt inside the
+            # expansion ended its generator, so the study is expanded again.
+            parts.extend(chunks)
+            expansion = Expansion.join(parts) if parts else study.expand_columns()
+            if len(expansion.run_ids) != total:
+                expansion = study.expand_columns()
         table = materialize(study, expansion, store.load(), design)
         store.write_table(table)
         skipped = len(expansion.run_ids) - len(seen)

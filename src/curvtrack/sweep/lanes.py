@@ -51,7 +51,7 @@ def lanes_of(
     settings (the reference reports it). ``setups`` keeps each template's setup for the
     next chunk of the same path (by the template's identity)."""
     from curvtrack import _kernel as k
-    from curvtrack.fast import settings_matrix
+    from curvtrack.fast import encode_path, settings_matrix
 
     key = id(block.template)
     if setups is not None and key in setups:
@@ -63,6 +63,7 @@ def lanes_of(
     if setup is None or not positions:
         return None, list(positions)
     arm, path, lam0, mu0, margin, err0 = setup
+    encode_path(path)  # here, not first in the threads (it fills the path's memo)
     chosen = np.asarray(positions, dtype=np.int64)
     every = len(positions) == len(block.run_ids)  # positions are increasing: all of them
     tracker = {

@@ -398,7 +398,7 @@ def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     assert len(table) == 700
     assert set(table["status"]) <= {"ok", "pending"}
     # At most the first chunk ran (the chunks running when the interrupt came finish).
-    assert (table["status"] == "ok").sum() <= 256
+    assert (table["status"] == "ok").sum() <= 64
     monkeypatch.setattr(study_module.Study, "_expand_range", real)
     again = run_study(study, workers=2, out=out, progress=False)
     assert (again.table["status"] == "ok").all()

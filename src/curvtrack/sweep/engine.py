@@ -372,7 +372,7 @@ def run_study(
 #: Settings a chunk of the expansion, and in the first chunk (small, to start the
 #: threads early).
 _EXPAND_CHUNK = 4096
-_EXPAND_FIRST = 256
+_EXPAND_FIRST = 64
 
 
 def _queue_chunk(

@@ -21,11 +21,10 @@ def test_bench_quick_writes_every_figure(tmp_path: Path) -> None:
     assert len(result["scaling_runs"]["runs_per_s"]) == 3
     assert result["scaling_runs"]["shape"] in ("flat", "not flat")
     scaling = result["scaling_runs"]
-    # The fit of seconds = fixed + per_run * runs goes through the measured points' mean.
-    mean_runs = sum(scaling["runs"]) / 3
-    assert scaling["fixed_s"] + scaling["per_run_s"] * mean_runs == pytest.approx(
-        sum(scaling["seconds"]) / 3
-    )
+    # seconds = fixed + per_run * runs holds at the largest sweep (fixed 0) and the smallest.
+    small, large = scaling["runs"][0], scaling["runs"][-1]
+    assert scaling["per_run_s"] * large == pytest.approx(scaling["seconds"][-1])
+    assert scaling["fixed_s"] + scaling["per_run_s"] * small == pytest.approx(scaling["seconds"][0])
     assert [n / t for n, t in zip(scaling["runs"], scaling["seconds"], strict=True)] == (
         pytest.approx(scaling["runs_per_s"])
     )

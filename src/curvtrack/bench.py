@@ -119,13 +119,12 @@ def _sweep_memory(base: Path, runs: int, folder: Path) -> dict[str, Any]:
     }
 
 
-def _fit(runs: list[int], seconds: list[float]) -> tuple[float, float]:
-    """``seconds = fixed + per_run * runs`` by least squares."""
-    n = len(runs)
-    mx, my = sum(runs) / n, sum(seconds) / n
-    sxx = sum((x - mx) ** 2 for x in runs)
-    per_run = sum((x - mx) * (y - my) for x, y in zip(runs, seconds, strict=True)) / sxx
-    return my - per_run * mx, per_run
+def _fixed_cost(runs: list[int], seconds: list[float]) -> tuple[float, float]:
+    """A sweep's cost as ``fixed + per_run * runs``: ``per_run`` from the largest sweep,
+    ``fixed`` what the smallest took beyond its runs at that rate (a fit through three
+    noisy points can make the fixed cost negative; this cannot mislead that way as much)."""
+    per_run = seconds[-1] / runs[-1]
+    return seconds[0] - per_run * runs[0], per_run
 
 
 def _sine_path(folder: Path) -> Path:
@@ -187,7 +186,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
             for n, k in zip(sizes, repeats, strict=True)
         ]
         rates = [n / t for n, t in zip(sizes, seconds, strict=True)]
-        fixed, per_run = _fit(sizes, seconds)
+        fixed, per_run = _fixed_cost(sizes, seconds)
         result["scaling_runs"] = {
             "runs": sizes,
             "repeats": repeats,
@@ -261,8 +260,8 @@ def format_bench(result: dict[str, Any]) -> str:
         + ", ".join(
             f"{n} runs {r:.0f} runs/s" for n, r in zip(sc["runs"], sc["runs_per_s"], strict=True)
         )
-        + f" ({sc['shape']}; a sweep costs {1e3 * sc['fixed_s']:.0f} ms"
-        f" + {1e6 * sc['per_run_s']:.1f} us a run)",
+        + f" ({sc['shape']}; at the largest sweep's {1e6 * sc['per_run_s']:.1f} us a run, the"
+        f" smallest took {1e3 * sc['fixed_s']:.0f} ms more)",
         f"peak memory of the {mem['runs']}-run sweep: {mem['parent']:.0f} MB "
         f"(one run: {mem['parent_one_run']:.0f} MB; {mem['per_run_kb']:.1f} kB a run), "
         + (

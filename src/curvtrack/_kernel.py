@@ -5,7 +5,10 @@ Every function mirrors one in the reference (``tracker.track``, ``paths``, ``rr_
 are the same bits: threshold decisions then cannot differ. ``hypot`` is CPython's
 ``math.hypot`` (its correctly rounded ``vector_norm``), not the C library's, which differs
 in the last bit now and then. Python's ``min``, ``max``, ``bisect_right`` and ``x ** 3``
-(``pow``) are spelled out for the same reason.
+(``pow``) are spelled out for the same reason. Two decisions take a shortcut where their
+answer is certain (whether C and E are inside the reach, on which elbow branch the arm
+is; see :func:`_margin_over` and :func:`_branch`): those values are only compared, so the
+results stay the same bits.
 
 A path is a tuple ``(kind, fp, hc, hl, sk, sc, tk, tpx, tpy, tc, kb)`` built by
 :func:`curvtrack.fast.encode_path`; a run's settings are one row of floats (``S_*``).

@@ -2,8 +2,9 @@
 
 ``curvtrack.sweep.run(study)`` runs a study and returns its results table; the pieces are
 split by concern: :mod:`~curvtrack.sweep.designs` (which settings), :mod:`~.study` (the
-study file), :mod:`~.engine` (running them in parallel, resumably), :mod:`~.store` (the
-results on disk) and :mod:`~.plots` (comparison figures).
+study file), :mod:`~.engine` (running them in parallel, resumably), :mod:`~.lanes` (the
+fast engine's runs as arrays, on threads), :mod:`~.store` (the results on disk) and
+:mod:`~.plots` (comparison figures).
 
 The names below load on first use, so that importing one submodule (the plots, say)
 does not import pandas and the engine with it.

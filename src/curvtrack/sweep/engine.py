@@ -1,9 +1,11 @@
 """The sweep engine: run every setting of a study on every path, in parallel, resumably.
 
-Work goes to worker processes in batches sized so that one task takes a fraction of a
-second, not one run per task. Each finished batch is appended to the store at once, so an
-interruption loses only the batches in flight; running the same study again skips every
-run whose resolved config (its ``run_id``) is already stored.
+The runs that vary tracker values only take the fast lane (:mod:`~.lanes`): settings
+matrices run by the compiled loop on threads of this process while the study expands.
+Every other run goes to worker processes in batches sized so that one task takes a
+fraction of a second, not one run per task. Finished work is appended to the store as it
+comes back, so an interruption loses only the work in flight; running the same study
+again skips every run whose resolved config (its ``run_id``) is already stored.
 """
 
 from __future__ import annotations

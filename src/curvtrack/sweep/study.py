@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import hashlib
 import itertools
 import math
@@ -294,11 +295,13 @@ class QuickRuns:
             return self
         return dataclasses.replace(self, rows=[k + offset for k in self.rows])
 
+    @functools.cached_property
+    def _positions(self) -> dict[int, int]:
+        return {r: j for j, r in enumerate(self.rows)}
+
     def position(self, k: int) -> int | None:
-        if not hasattr(self, "_positions"):
-            object.__setattr__(self, "_positions", {r: j for j, r in enumerate(self.rows)})
-        found: int | None = self._positions.get(k)  # type: ignore[attr-defined]
-        return found
+        """The block's position of the study's run ``k``; None if it is not in the block."""
+        return self._positions.get(k)
 
     def config(self, j: int) -> dict[str, Any]:
         """The resolved config of the block's run ``j``."""

@@ -94,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         type=_positive_int,
         default=None,
-        help="worker processes (default: all cores; 1 runs serially)",
+        help="threads for the runs that vary tracker values only, worker processes for the "
+        "others (default: all cores; 1 runs serially)",
     )
     sweep.add_argument(
         "--fresh", action="store_true", help="discard stored results and run everything again"

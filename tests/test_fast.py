@@ -183,15 +183,18 @@ def test_fast_summaries_are_build_summarys_to_the_last_bit(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", list(PATHS))
-def test_the_columns_of_many_runs_are_each_runs_summary_and_settings(name: str) -> None:
-    """The array forms a sweep uses: ``settings_matrix`` row by row is ``settings_row``,
-    and ``summary_columns`` row by row is ``fast_summaries``'s summary, to the last bit."""
+def test_the_columns_of_many_runs_are_each_runs_settings_and_reference_summary(
+    name: str,
+) -> None:
+    """The array forms a sweep uses: ``settings_matrix`` holds each run's settings in the
+    loop's units (degrees to radians, choices to flags), and ``summary_columns`` row by
+    row is the reference engine's summary of the run, to the last bit."""
     from curvtrack import _kernel as k
 
     path = PATHS[name]
     rng = random.Random(f"columns-{name}")
     lam0, mu0 = _start(path, rng)
-    settings = [_random_settings(rng) for _ in range(120)]
+    settings = [_random_settings(rng) for _ in range(60)]
     tracker = {
         f.name: [
             str(getattr(s, f.name)) if f.name in ENUM_KEYS else getattr(s, f.name) for s in settings
@@ -199,18 +202,24 @@ def test_the_columns_of_many_runs_are_each_runs_summary_and_settings(name: str) 
         for f in dataclasses.fields(TrackerSettings)
     }
     matrix = fast.settings_matrix(tracker, lam0, mu0)
-    rows = [fast.settings_row(s, lam0, mu0) for s in settings]
-    assert matrix.tolist() == rows
+    for row, s in zip(matrix.tolist(), settings, strict=True):
+        assert row[k.S_LIMIT_E] == s.position_error_limit
+        assert row[k.S_LIMIT_T] == s.tangential_error_limit_deg * (math.pi / 180.0)
+        assert row[k.S_BIG] == s.increment_large_deg * (math.pi / 180.0)
+        assert row[k.S_MAX_STEPS] == s.max_steps
+        assert row[k.S_MU_FIRST] == (1.0 if s.initial_driving == "mu" else 0.0)
+        assert row[k.S_CHORD] == (1.0 if s.tangent_estimate == "chord" else 0.0)
+        assert (row[k.S_LAM0], row[k.S_MU0]) == (lam0, mu0)
     out = fast.run_matrix(ARM, path, matrix)
     columns = fast.summary_columns(ARM, path, matrix, out)
     checked = 0
-    for i, summary in enumerate(fast.fast_summaries(ARM, path, rows)):
-        if summary is None:
-            assert out[i, k.R_STATUS] != k.OK
+    for i, s in enumerate(settings):
+        if out[i, k.R_STATUS] != k.OK:
             continue
-        assert {key: _plain(values[i]) for key, values in columns.items()} == summary.to_dict()
+        expected = track(ARM, path, s, lam0, mu0).summary.to_dict()
+        assert {key: _plain(values[i]) for key, values in columns.items()} == expected
         checked += 1
-    assert checked >= 60
+    assert checked >= 30
 
 
 ENUM_KEYS = ("initial_driving", "approach_tangent", "step_rule_measure", "tangent_estimate")

@@ -13,6 +13,7 @@ compiles it (some seconds) when there is none.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -21,7 +22,7 @@ import numpy as np
 
 from curvtrack.mechanisms.rr import RRArm
 from curvtrack.paths import CirclePath, LinePath, PolynomialPath, WaypointsPath
-from curvtrack.results import TrackSummary, build_summary
+from curvtrack.results import TrackSummary
 from curvtrack.settings import TrackerSettings
 from curvtrack.tracker import Termination, reachable_length
 
@@ -132,32 +133,17 @@ def _encode(path: DesiredPath) -> FastPath:
 def settings_row(
     settings: TrackerSettings | Mapping[str, Any], lam0: float, mu0: float
 ) -> list[float]:
-    """A run's settings and initial pose (radians) as the compiled loop reads them.
+    """A run's settings and initial pose (radians) as the compiled loop reads them: one
+    row of :func:`settings_matrix`.
 
     ``settings`` is a :class:`TrackerSettings` or the tracker section of a resolved config.
     """
     get: Callable[[str], Any] = (
         settings.__getitem__ if isinstance(settings, Mapping) else settings.__getattribute__
     )
-    return [
-        float(get("position_error_limit")),
-        math.radians(get("tangential_error_limit_deg")),
-        float(get("speed_ratio_limit")),
-        math.radians(get("increment_large_deg")),
-        math.radians(get("increment_small_deg")),
-        float(get("curvature_limit")),
-        float(get("curvature_rate_limit")),
-        float(get("theta_gain")),
-        float(get("max_steps")),
-        1.0 if str(get("initial_driving")) == "mu" else 0.0,
-        1.0 if str(get("approach_tangent")) == "current" else 0.0,
-        1.0 if str(get("step_rule_measure")) == "geometric" else 0.0,
-        float(get("step_rule_lookahead")),
-        1.0 if str(get("tangent_estimate")) == "chord" else 0.0,
-        float(get("boundary_margin")),
-        lam0,
-        mu0,
-    ]
+    tracker = {f.name: [get(f.name)] for f in dataclasses.fields(TrackerSettings)}
+    row: list[float] = settings_matrix(tracker, lam0, mu0)[0].tolist()
+    return row
 
 
 def settings_matrix(tracker: Mapping[str, Sequence[Any]], lam0: float, mu0: float) -> np.ndarray:
@@ -243,7 +229,7 @@ def _summary_columns(
 
 
 def _run(
-    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]], trace_rows: int
+    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]] | np.ndarray, trace_rows: int
 ) -> tuple[np.ndarray, np.ndarray]:
     from curvtrack import _kernel as k
 
@@ -255,45 +241,27 @@ def _run(
 
 
 def fast_summaries(
-    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]]
+    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]] | np.ndarray
 ) -> list[TrackSummary | None]:
-    """The summary of each run (a :func:`settings_row`), or None for a run the fast engine
-    left to the reference."""
+    """The summary of each run (a :func:`settings_row`, or a row of a
+    :func:`settings_matrix`), or None for a run the fast engine left to the reference."""
     out, _ = _run(arm, path, rows, 0)
     return _summaries(arm, path, rows, out)
 
 
 def _summaries(
-    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]], out: np.ndarray
+    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]] | np.ndarray, out: np.ndarray
 ) -> list[TrackSummary | None]:
     from curvtrack import _kernel as k
+    from curvtrack.results import summary_at
 
-    reach = reachable_length(path, arm)
-    found: list[TrackSummary | None] = []
-    for row, r in zip(rows, out.tolist(), strict=True):
-        if r[k.R_STATUS] != k.OK:
-            found.append(None)
-            continue
-        found.append(
-            build_summary(
-                path=path,
-                position_error_limit=row[k.S_LIMIT_E],
-                reachable_length=reach,
-                steps=int(r[k.R_STEPS]),
-                corrections_lambda=int(r[k.R_CORR_LAMBDA]),
-                corrections_mu=int(r[k.R_CORR_MU]),
-                switches=int(r[k.R_SWITCHES]),
-                max_position_error=r[k.R_WORST],
-                sum_sq_position_error=r[k.R_SUM_SQ],
-                logged=int(r[k.R_COUNT]),
-                max_abs_tangential_error=r[k.R_MAX_THETA],
-                u_first=r[k.R_U_FIRST],
-                u_last=r[k.R_U_LAST],
-                termination=str(_TERMINATIONS[int(r[k.R_TERMINATION])]),
-                traversed_length=r[k.R_TRAVERSED],
-            )
-        )
-    return found
+    columns = summary_columns(
+        arm, path, np.asarray(rows, dtype=float).reshape(-1, k.N_SETTINGS), out
+    )
+    return [
+        summary_at(columns, i) if status == k.OK else None
+        for i, status in enumerate(out[:, k.R_STATUS].tolist())
+    ]
 
 
 def trace(

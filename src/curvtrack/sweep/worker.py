@@ -123,7 +123,7 @@ def _run_fast(
         if setup is None:
             continue
         arm, path, lam0, mu0, margin, err0 = setup
-        from curvtrack.fast import fast_summaries, settings_row
+        from curvtrack.fast import fast_summaries, settings_matrix
 
         # build_run's checks that depend on the settings: the reference reports them.
         take = [
@@ -133,8 +133,10 @@ def _run_fast(
             and not err0 > batch[k][1]["tracker"]["position_error_limit"]
         ]
         start = time.perf_counter()
-        found_summaries = fast_summaries(
-            arm, path, [settings_row(batch[k][1]["tracker"], lam0, mu0) for k in take]
+        trackers = [batch[k][1]["tracker"] for k in take]
+        columns = {key: [t[key] for t in trackers] for key in trackers[0]} if trackers else {}
+        found_summaries = (
+            fast_summaries(arm, path, settings_matrix(columns, lam0, mu0)) if trackers else []
         )
         per_run = (time.perf_counter() - start) / max(len(take), 1)
         for k, summary in zip(take, found_summaries, strict=True):

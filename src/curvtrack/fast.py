@@ -22,7 +22,7 @@ import numpy as np
 
 from curvtrack.mechanisms.rr import RRArm
 from curvtrack.paths import CirclePath, LinePath, PolynomialPath, WaypointsPath
-from curvtrack.results import TrackSummary
+from curvtrack.results import TrackSummary, build_summary
 from curvtrack.settings import TrackerSettings
 from curvtrack.tracker import Termination, reachable_length
 
@@ -252,16 +252,36 @@ def fast_summaries(
 def _summaries(
     arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]] | np.ndarray, out: np.ndarray
 ) -> list[TrackSummary | None]:
+    """One summary a run, by the scalar :func:`~curvtrack.results.build_summary`: for a
+    handful of runs (a tuning trial's) it is faster than :func:`summary_columns`."""
     from curvtrack import _kernel as k
-    from curvtrack.results import summary_at
 
-    columns = summary_columns(
-        arm, path, np.asarray(rows, dtype=float).reshape(-1, k.N_SETTINGS), out
-    )
-    return [
-        summary_at(columns, i) if status == k.OK else None
-        for i, status in enumerate(out[:, k.R_STATUS].tolist())
-    ]
+    reach = reachable_length(path, arm)
+    found: list[TrackSummary | None] = []
+    for row, r in zip(np.asarray(rows).tolist(), out.tolist(), strict=True):
+        if r[k.R_STATUS] != k.OK:
+            found.append(None)
+            continue
+        found.append(
+            build_summary(
+                path=path,
+                position_error_limit=row[k.S_LIMIT_E],
+                reachable_length=reach,
+                steps=int(r[k.R_STEPS]),
+                corrections_lambda=int(r[k.R_CORR_LAMBDA]),
+                corrections_mu=int(r[k.R_CORR_MU]),
+                switches=int(r[k.R_SWITCHES]),
+                max_position_error=r[k.R_WORST],
+                sum_sq_position_error=r[k.R_SUM_SQ],
+                logged=int(r[k.R_COUNT]),
+                max_abs_tangential_error=r[k.R_MAX_THETA],
+                u_first=r[k.R_U_FIRST],
+                u_last=r[k.R_U_LAST],
+                termination=str(_TERMINATIONS[int(r[k.R_TERMINATION])]),
+                traversed_length=r[k.R_TRAVERSED],
+            )
+        )
+    return found
 
 
 def trace(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -17,14 +16,7 @@ if TYPE_CHECKING:
     from curvtrack.mechanisms.base import Mechanism
     from curvtrack.paths.base import DesiredPath, PathPoint
 
-__all__ = [
-    "StepLog",
-    "TrackResult",
-    "TrackSummary",
-    "build_summary",
-    "build_summary_columns",
-    "summary_at",
-]
+__all__ = ["StepLog", "TrackResult", "TrackSummary", "build_summary"]
 
 STEP_COLUMNS = (
     "step",
@@ -156,46 +148,34 @@ def build_summary(
     termination: str,
     traversed_length: float | None = None,
 ) -> TrackSummary:
-    """The summary of a run from the figures both engines keep (angles in radians):
-    :func:`build_summary_columns` for one run, the one place where they become the
-    metrics.
+    """The summary of a run from the figures both engines keep (angles in radians): the
+    one place where they become the metrics.
 
     ``traversed_length``, when given, is ``path.arc_length(u_last) - path.arc_length(u_first)``
     as the caller computed it with the same arithmetic (the fast engine, in its loop).
     """
-    import numpy as np
-
+    worst, limit, reach = max_position_error, position_error_limit, reachable_length
     traversed = (
         path.arc_length(u_last) - path.arc_length(u_first)
         if traversed_length is None
         else traversed_length
     )
-    columns = build_summary_columns(
+    return TrackSummary(
+        steps=steps,
+        corrections=corrections_lambda + corrections_mu,
+        corrections_lambda=corrections_lambda,
+        corrections_mu=corrections_mu,
+        switches=switches,
+        max_position_error=worst,
+        overshoot_pct=100.0 * (worst - limit) / limit,
+        rms_position_error=math.sqrt(sum_sq_position_error / logged),
+        max_tangential_error_deg=math.degrees(max_abs_tangential_error),
+        coverage=min(1.0, traversed / reach) if reach > 0.0 else 0.0,
+        termination=termination,
         path_length=path.length,
-        reachable_length=reachable_length,
-        position_error_limit=np.array([position_error_limit]),
-        steps=np.array([steps]),
-        corrections_lambda=np.array([corrections_lambda]),
-        corrections_mu=np.array([corrections_mu]),
-        switches=np.array([switches]),
-        max_position_error=np.array([max_position_error]),
-        sum_sq_position_error=np.array([sum_sq_position_error]),
-        logged=np.array([logged]),
-        max_abs_tangential_error=np.array([max_abs_tangential_error]),
-        termination=[termination],
-        traversed_length=np.array([traversed]),
+        reachable_length=reach,
+        traversed_length=traversed,
     )
-    return summary_at(columns, 0)
-
-
-def summary_at(columns: Mapping[str, Any], i: int) -> TrackSummary:
-    """Run ``i`` of :func:`build_summary_columns`'s columns, in plain Python numbers."""
-    return TrackSummary(**{key: _plain(values[i]) for key, values in columns.items()})
-
-
-def _plain(value: Any) -> Any:
-    """A numpy scalar as the Python number it holds; anything else as it is."""
-    return value.item() if hasattr(value, "item") else value
 
 
 def build_summary_columns(
@@ -214,8 +194,8 @@ def build_summary_columns(
     termination: list[str],
     traversed_length: np.ndarray,
 ) -> dict[str, Any]:
-    """The summaries of many runs on one path, one array a field (angles in radians in,
-    degrees out; :func:`build_summary` is one run of it)."""
+    """:func:`build_summary` for many runs on one path at once, one array a field: the
+    same operations in the same order (so the same bits, ``tests/test_fast.py``)."""
     import numpy as np
 
     worst, limit, reach = max_position_error, position_error_limit, reachable_length

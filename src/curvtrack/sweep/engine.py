@@ -286,14 +286,14 @@ def run_study(
     startup = float(os.environ.get("CURVTRACK_POOL_STARTUP_S", POOL_STARTUP_S))
     # Runs whose settings vary more than tracker values go to worker processes; start
     # them now, while the study expands, when they will pay for themselves.
+    total = len(study.points()) * len(study.paths)
     all_slow = not fast_lane or any(
         not name.startswith("tracker.") for name in study.parameter_names
     )
-    if all_slow and _use_pool(len(study.points()) * len(study.paths), workers, engine, startup):
+    if all_slow and _use_pool(total, workers, engine, startup):
         _pool(workers, engine)
     done = store.done_ids()
     seen: set[str] = set()
-    total = len(study.points()) * len(study.paths)
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 

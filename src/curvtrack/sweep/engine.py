@@ -482,10 +482,9 @@ def _run_parallel(
     runner: Callable[[Sequence[tuple[str, Any]]], list[dict[str, Any]]],
     store: ResultsStore,
     bar: Any,
-) -> int:
+) -> None:
     """Run ``work`` (of about ``size`` runs) on the pool; each batch's size follows the run
     time measured so far."""
-    computed = 0
     timed = [0.0, 0]  # the summed wall time of the rows back, and their count
     running: set[Future[list[dict[str, Any]]]] = set()
     # Keep a bounded number of batches in flight, so an interrupt loses little.
@@ -498,10 +497,9 @@ def _run_parallel(
         running.add(executor.submit(runner, batch))
         if len(running) >= 2 * workers:
             finished, running = _drain(running, FIRST_COMPLETED)
-            computed += _store(finished, store, bar, timed)
+            _store(finished, store, bar, timed)
     finished, running = _drain(running, None)
-    computed += _store(finished, store, bar, timed)
-    return computed
+    _store(finished, store, bar, timed)
 
 
 def _drain(
@@ -516,16 +514,13 @@ def _drain(
 
 def _store(
     finished: set[Future[list[dict[str, Any]]]], store: ResultsStore, bar: Any, timed: list[Any]
-) -> int:
-    count = 0
+) -> None:
     for future in finished:
         rows = future.result()
         store.append(rows)
-        count += len(rows)
         timed[0] += sum(float(r.get("wall_time_s") or 0.0) for r in rows)
         timed[1] += len(rows)
         bar.update(len(rows))
-    return count
 
 
 def _manifest(

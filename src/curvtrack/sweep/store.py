@@ -8,27 +8,34 @@ from the parts at the end of a sweep and again when it resumes.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-__all__ = ["ResultsStore", "atomic_write_text"]
+__all__ = ["ResultsStore", "atomic_write", "atomic_write_text"]
 
 
 #: Columns whose values are unique per row: not dictionary-encoded (it would only cost).
 _UNIQUE = frozenset({"run_id", "config", "wall_time_s"})
 
 
-def atomic_write_text(path: Path, text: str) -> None:
+def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
+    """``write`` a temporary file beside ``path``, then rename it into place: readers see
+    the old file or the new one, never a torn one."""
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    tmp.write_text(text)
+    write(tmp)
     os.replace(tmp, path)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 class ResultsStore:
@@ -65,19 +72,19 @@ class ResultsStore:
         import pyarrow.parquet as pq
 
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
-        name = f"part-{stamp}-{uuid.uuid4().hex[:8]}"
-        final = self.parts / f"{name}.parquet"
-        tmp = self.parts / f".{name}.tmp"
+        final = self.parts / f"part-{stamp}-{uuid.uuid4().hex[:8]}.parquet"
         try:
             table = pa.table(columns)
         except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a column
-            pd.DataFrame(dict(columns)).to_parquet(tmp, index=False, use_dictionary=False)
+            frame = pd.DataFrame(dict(columns))
+            atomic_write(
+                final, lambda tmp: frame.to_parquet(tmp, index=False, use_dictionary=False)
+            )
         else:
             # No dictionary encoding: most columns (run ids, configs, metrics) are unique
             # per row, where it costs several times the rest of the write.
-            pq.write_table(table, tmp, use_dictionary=False)
+            atomic_write(final, lambda tmp: pq.write_table(table, tmp, use_dictionary=False))
             self._written[final] = table
-        os.replace(tmp, final)
         self.rows_written += len(next(iter(columns.values()), ()))
         return final
 
@@ -137,7 +144,7 @@ class ResultsStore:
             else:
                 table.to_parquet(tmp, index=False, use_dictionary=repeated)
 
-        self._replace("results.parquet", write)
+        atomic_write(self.out / "results.parquet", write)
 
     def _write_csv(self, table: pd.DataFrame, arrow: Any, pool: Any) -> None:
         """By pyarrow's writer (fast), quoting only where needed, as pandas does, its two
@@ -145,34 +152,29 @@ class ResultsStore:
         it otherwise (booleans, nested values)."""
         import pyarrow as pa
 
-        if arrow is None or any(
+        texts = None
+        if arrow is not None and not any(
             pa.types.is_boolean(t) or pa.types.is_nested(t) for t in arrow.schema.types
         ):
-            self._replace("results.csv", lambda tmp: table.to_csv(tmp, index=False))
-            return
-        half = arrow.num_rows // 2
-        pieces = [
-            pool.submit(_csv_bytes, arrow.slice(0, half), True),
-            pool.submit(_csv_bytes, arrow.slice(half), False),
-        ]
-        try:
-            texts = [piece.result() for piece in pieces]
-        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
-            self._replace("results.csv", lambda tmp: table.to_csv(tmp, index=False))
-            return
+            half = arrow.num_rows // 2
+            pieces = [
+                pool.submit(_csv_bytes, arrow.slice(0, half), True),
+                pool.submit(_csv_bytes, arrow.slice(half), False),
+            ]
+            with contextlib.suppress(
+                pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError
+            ):
+                texts = [piece.result() for piece in pieces]
 
         def write(tmp: Path) -> None:
+            if texts is None:
+                table.to_csv(tmp, index=False)
+                return
             with tmp.open("wb") as f:
                 for text in texts:
                     f.write(text)
 
-        self._replace("results.csv", write)
-
-    def _replace(self, name: str, write: Any) -> None:
-        final = self.out / name
-        tmp = self.out / f".{name}.{uuid.uuid4().hex}.tmp"
-        write(tmp)
-        os.replace(tmp, final)
+        atomic_write(self.out / "results.csv", write)
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         atomic_write_text(self.out / "manifest.json", json.dumps(manifest, indent=2, default=str))

@@ -32,7 +32,14 @@ from curvtrack import __version__
 from curvtrack.sweep.lanes import LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import METRICS, Expansion, Study, load_study
-from curvtrack.sweep.worker import ENGINES, fast_setup, ready, run_batch, run_one, start_worker
+from curvtrack.sweep.worker import (
+    ENGINES,
+    cached_fast_setup,
+    ready,
+    run_batch,
+    run_one,
+    start_worker,
+)
 
 __all__ = [
     "POOL_STARTUP_S",
@@ -398,9 +405,7 @@ def _queue_chunk(
     for block in chunk.quick:
         positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
         lane, left = (
-            (None, positions)
-            if lanes is None
-            else lanes_of(block, positions, fast_setup, lanes.setups)
+            (None, positions) if lanes is None else lanes_of(block, positions, cached_fast_setup)
         )
         if lane is not None and lanes is not None:
             lanes.submit(lane)

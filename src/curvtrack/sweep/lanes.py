@@ -43,23 +43,15 @@ def lanes_of(
     block: QuickRuns,
     positions: Sequence[int],
     fast_setup: Callable[[Mapping[str, Any]], tuple[Any, ...] | None],
-    setups: dict[int, tuple[Any, ...] | None] | None = None,
 ) -> tuple[Lane | None, list[int]]:
     """The lane of ``block``'s runs at ``positions`` that the fast engine takes, and the
     positions it leaves to the reference: all of them when it cannot run the block's
     mechanism and path, else those that fail a check of ``build_run`` that depends on the
-    settings (the reference reports it). ``setups`` keeps each template's setup for the
-    next chunk of the same path (by the template's identity)."""
+    settings (the reference reports it)."""
     from curvtrack import _kernel as k
     from curvtrack.fast import encode_path, settings_matrix
 
-    key = id(block.template)
-    if setups is not None and key in setups:
-        setup = setups[key]
-    else:
-        setup = fast_setup(block.template.resolved)
-        if setups is not None:
-            setups[key] = setup
+    setup = fast_setup(block.template.resolved)
     if setup is None or not positions:
         return None, list(positions)
     arm, path, lam0, mu0, margin, err0 = setup
@@ -109,8 +101,6 @@ class LaneRunner:
         self.pending = _Pending(store, part_seconds)
         self.queue: deque[tuple[Lane, slice, Future[tuple[np.ndarray, float]]]] = deque()
         self.executor: ThreadPoolExecutor | None = None
-        #: Each path template's fast-engine setup, for :func:`lanes_of`.
-        self.setups: dict[int, tuple[Any, ...] | None] = {}
 
     def __enter__(self) -> LaneRunner:
         return self

@@ -16,7 +16,15 @@ from typing import Any
 
 from curvtrack.config import config_from_dict, config_text, run_track
 
-__all__ = ["ENGINES", "fast_setup", "run_batch", "run_one", "start_worker", "watch_parent"]
+__all__ = [
+    "ENGINES",
+    "cached_fast_setup",
+    "fast_setup",
+    "run_batch",
+    "run_one",
+    "start_worker",
+    "watch_parent",
+]
 
 #: ``fast``: the fast engine, and the reference for every run it cannot take;
 #: ``reference``: the reference engine for every run.
@@ -115,11 +123,7 @@ def _run_fast(
     texts: dict[int, tuple[Any, str]] = {}
     fields = _summary_fields()
     for key, members in groups.items():
-        if key not in _SETUPS:
-            if len(_SETUPS) >= _MAX_SETUPS:
-                _SETUPS.pop(next(iter(_SETUPS)))
-            _SETUPS[key] = fast_setup(batch[members[0]][1])
-        setup = _SETUPS[key]
+        setup = cached_fast_setup(batch[members[0]][1], key)
         if setup is None:
             continue
         arm, path, lam0, mu0, margin, err0 = setup
@@ -150,6 +154,18 @@ def _run_fast(
             row["wall_time_s"] = per_run
             row["config"] = _config_json(config, texts)
             rows[k] = row
+
+
+def cached_fast_setup(config: Mapping[str, Any], key: str | None = None) -> tuple[Any, ...] | None:
+    """:func:`fast_setup`, kept for this process by ``key``: the JSON of the config's
+    mechanism and path (made here when not given), which are all the setup depends on."""
+    if key is None:
+        key = json.dumps([config.get("mechanism"), config.get("path")], sort_keys=True)
+    if key not in _SETUPS:
+        if len(_SETUPS) >= _MAX_SETUPS:
+            _SETUPS.pop(next(iter(_SETUPS)))
+        _SETUPS[key] = fast_setup(config)
+    return _SETUPS[key]
 
 
 def fast_setup(config: Mapping[str, Any]) -> tuple[Any, ...] | None:

@@ -324,23 +324,98 @@ def test_an_expansion_in_chunks_is_the_whole_expansion(write_study: Callable[...
 
 
 @pytest.mark.parametrize("rows", [0, 1, 2, 7])
-def test_the_csv_written_in_halves_is_the_csv_written_at_once(tmp_path: Path, rows: int) -> None:
+def test_the_tables_written_from_arrow_are_what_pandas_writes_and_reads(
+    tmp_path: Path, rows: int
+) -> None:
+    """``write_table`` writes by pyarrow; pandas reads both files back as the frame it
+    returns (counts as nullable ``Int64``; every float to the bit; a text quoted, so an
+    empty one is not a missing value)."""
     import pyarrow as pa
-    import pyarrow.csv as pcsv
 
-    table = pd.DataFrame(
+    table = pa.table(
         {
-            "run_id": [f"r{k}" for k in range(rows)],
-            "steps": pd.array([k if k % 3 else None for k in range(rows)], dtype="Int64"),
-            "config": [json.dumps({"a": [k, 1.5], "b": 'x,"y"'}) for k in range(rows)],
+            "run_id": pa.array([f"r{k}" for k in range(rows)], pa.string()),
+            "steps": pa.array([k if k % 3 else None for k in range(rows)], pa.int64()),
+            "error": pa.array([("" if k % 2 else 'x,"y"\nz') for k in range(rows)], pa.string()),
+            "max_position_error": pa.array(
+                [[0.1, 1e-05, 1234567.0, None, 2.5e20, -3.0, 1 / 3][k] for k in range(rows)],
+                pa.float64(),
+            ),
+            "config": pa.array(
+                [json.dumps({"a": [k, 1.5], "b": 'x,"y"'}) for k in range(rows)], pa.string()
+            ),
         }
     )
-    ResultsStore(tmp_path).write_table(table)
-    whole = pa.BufferOutputStream()
-    arrow = pa.Table.from_pandas(table, preserve_index=False)
-    pcsv.write_csv(arrow, whole, pcsv.WriteOptions(quoting_style="needed"))
-    assert (tmp_path / "results.csv").read_bytes() == whole.getvalue().to_pybytes()
+    frame = ResultsStore(tmp_path).write_table(table)
+    assert str(frame["steps"].dtype) == "Int64"
     back = pd.read_parquet(tmp_path / "results.parquet")
+    pd.testing.assert_frame_equal(back, frame)
+    texts = ["run_id", "error", "config"]
+    csv = pd.read_csv(
+        tmp_path / "results.csv",
+        dtype={**dict.fromkeys(texts, "str"), "steps": "Int64", "max_position_error": "float64"},
+        keep_default_na=False,
+        na_values={"steps": [""], "max_position_error": [""]},
+    )
+    pd.testing.assert_frame_equal(csv, frame, check_dtype=False)
+    assert all(isinstance(v, str) for c in texts for v in csv[c])
+
+
+def test_a_part_written_in_the_background_is_stored_at_once_and_on_disk_after_sync(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The sweep's last part is written while its table is built: ``load`` sees its rows
+    before the file is there, ``sync`` waits for the file (and raises its error)."""
+    import threading
+
+    from curvtrack.sweep import store as store_module
+
+    gate = threading.Event()
+    real = store_module.atomic_write
+
+    def held(path: Path, write: Callable[[Path], object]) -> None:
+        assert gate.wait(10)
+        real(path, write)
+
+    store = ResultsStore(tmp_path)
+    store.append_columns({"run_id": ["a", "b"], "steps": [1, 2]})
+    monkeypatch.setattr(store_module, "atomic_write", held)
+    store.append_columns({"run_id": ["c"], "steps": [3]}, background=True)
+    assert len(store.part_files()) == 1  # the second is not written yet
+    assert store.load()["run_id"].tolist() == ["a", "b", "c"]
+    gate.set()
+    store.sync()
+    assert len(store.part_files()) == 2
+    assert ResultsStore(tmp_path).load()["steps"].tolist() == [1, 2, 3]
+
+    def fail(path: Path, write: Callable[[Path], object]) -> None:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(store_module, "atomic_write", fail)
+    store.append_columns({"run_id": ["d"], "steps": [4]}, background=True)
+    with pytest.raises(OSError, match="disk full"):
+        store.sync()
+
+
+def test_a_parameter_of_values_of_several_types_is_stored_as_text(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
+    """A list such as ``[100, "x"]`` gives one column of one type: the values' texts (the
+    run of ``"x"`` fails its validation and says so)."""
+    path = write_study(
+        """
+        name: mixed
+        base: {configs}/paper_table1.yaml
+        design: {{type: grid}}
+        parameters:
+          tracker.max_steps: [100, "x", 2.5]
+        """,
+    )
+    table = run_study(load_study(path), workers=1, out=tmp_path / "out", progress=False).table
+    assert table["tracker.max_steps"].tolist() == ["100", "x", "2.5"]
+    assert table["status"].tolist() == ["ok", "failed", "failed"]
+    assert "max_steps" in table["error"].iloc[1]
+    back = pd.read_parquet(tmp_path / "out" / "results.parquet")
     pd.testing.assert_frame_equal(back, table)
 
 

@@ -114,80 +114,102 @@ def _git_commit(folder: Path) -> str | None:
 
 
 def design_columns(study: Study, expansion: Expansion) -> dict[str, Any]:
-    """The columns of the results table that come from the design: ``run_id``, ``path``,
-    the varied parameters and ``config`` (each run's resolved config's text; the stored
-    rows need not keep it: their ``run_id`` is its hash; empty for an invalid config)."""
+    """The columns of the results table that come from the design, as Arrow arrays:
+    ``run_id``, ``path``, the varied parameters and ``config`` (each run's resolved
+    config's text; the stored rows need not keep it: their ``run_id`` is its hash; empty
+    for an invalid config)."""
     import pyarrow as pa
 
     points = study.points()
-    columns: dict[str, Any] = {"run_id": expansion.run_ids, "path": expansion.paths}
+    columns: dict[str, Any] = {
+        "run_id": pa.array(expansion.run_ids, pa.string()),
+        "path": pa.array(expansion.paths, pa.string()),
+    }
     for name in study.parameter_names:
         if name not in columns:
-            columns[name] = [points[i].get(name) for i in expansion.points]
-    # By Arrow: pandas checks each of these long texts when it makes a text column itself.
-    columns["config"] = pa.array(expansion.config_texts(), pa.string()).to_pandas()
+            columns[name] = _parameter_array([points[i].get(name) for i in expansion.points])
+    columns["config"] = pa.array(expansion.config_texts(), pa.string())
     return columns
+
+
+def _parameter_array(values: list[Any]) -> Any:
+    import pyarrow as pa
+
+    try:
+        return pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        # Values of more than one type (a list such as [100, "x"]; the runs the config
+        # rejects fail): a column holds one type, so this one holds each value's text.
+        return pa.array([None if v is None else str(v) for v in values], pa.string())
+
+
+#: The type of each column the table always has (for a column no stored row gave).
+_TEXT = ("status", "error", "engine", "termination", "config")
+
+
+def _column_type(name: str) -> Any:
+    import pyarrow as pa
+
+    if name in _INT_METRICS:
+        return pa.int64()
+    if name in _TEXT:
+        return pa.string()
+    return pa.float64()
 
 
 def materialize(
     study: Study,
     expansion: Expansion,
-    stored: pd.DataFrame,
+    stored: Any,
     design: dict[str, Any] | None = None,
-) -> pd.DataFrame:
-    """The results table of the current design: one row per run, in design order
-    (``design``: :func:`design_columns`, when made already)."""
-    names = study.parameter_names
+) -> Any:
+    """The results table of the current design: one row per run, in design order, as an
+    Arrow table (``stored``: :meth:`ResultsStore.load_table`; ``design``:
+    :func:`design_columns`, when made already). Runs not stored are ``pending``, with
+    their config's error when it is invalid."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
     columns = dict(design_columns(study, expansion) if design is None else design)
     config = columns.pop("config")
-    if "config" in stored:
-        stored = stored.drop(columns="config")
-    if not stored.empty:
-        # A stored value wins over the spec's, as for the path and the parameters.
-        stored = stored.drop_duplicates("run_id", keep="last")
-        for c in stored.columns:
-            if c != "run_id":
-                columns.pop(c, None)
-    table = pd.DataFrame(columns)
-    if not stored.empty:
-        index = pd.Index(stored["run_id"]).get_indexer(expansion.run_ids)
-        rest = stored.drop(columns="run_id")
-        if len(index) == len(rest) and (index == np.arange(len(index))).all():
-            rest = rest.reset_index(drop=True)  # stored in design order: nothing to move
-        else:
-            rest = rest.reindex(np.where(index >= 0, index, len(rest))).reset_index(drop=True)
-        table = pd.concat([table, rest], axis=1)
-    if "status" not in table:
-        table["status"] = np.nan
-    pending = table["status"].isna().to_numpy()
-    if pending.any():
-        if "error" not in table:
-            table["error"] = np.nan
-        if "engine" not in table:
-            table["engine"] = np.nan
-        errors = np.array(expansion.errors, dtype=object)
-        table["status"] = table["status"].astype(object)
-        table.loc[pending, "status"] = "pending"
-        table["error"] = table["error"].astype(object)
-        table.loc[pending, "error"] = errors[pending]
-        table["engine"] = table["engine"].astype(object)
-        table.loc[pending, "engine"] = ""
-    table["config"] = config
-    for col in (*METRICS, "status", "error", "engine", "wall_time_s"):
-        if col not in table:
-            table[col] = np.nan
-    for col in _INT_METRICS:
-        table[col] = table[col].astype("Int64")
-    for col in ("status", "error", "engine", "termination", "config"):
-        values = table[col]
-        # Text everywhere, an empty text for a missing value (only then converted: a column
-        # of configs is large).
-        if not (pd.api.types.is_string_dtype(values.dtype) and not values.hasnans):
-            table[col] = values.astype(object).where(values.notna(), "").astype(str)
+    n = len(expansion.run_ids)
+    found: dict[str, Any] = {}
+    if stored is not None and stored.num_rows:
+        if "config" in stored.column_names:
+            stored = stored.drop_columns(["config"])
+        # Each run's row among the stored ones (null: not stored).
+        index = pc.index_in(columns["run_id"], value_set=stored["run_id"].combine_chunks())
+        in_order = (
+            stored.num_rows == n
+            and index.null_count == 0
+            and pc.all(pc.equal(index, pa.array(np.arange(n)))).as_py()
+        )
+        if not in_order:
+            stored = stored.take(index)
+        for name in stored.column_names:
+            if name != "run_id":
+                found[name] = stored[name]
+                columns.pop(name, None)  # a stored value wins over the spec's
+    status = found.get("status")
+    pending = pa.array(np.ones(n, bool)) if status is None else pc.is_null(status)
+    if status is None or pc.any(pending).as_py():
+        found["status"] = _where(pending, "pending", status)
+        errors = pa.array(expansion.errors, pa.string())
+        found["error"] = _where(pending, errors, found.get("error"))
+        found["engine"] = _where(pending, "", found.get("engine"))
+    found["config"] = config
+    for name in (*METRICS, "status", "error", "engine", "wall_time_s"):
+        kind = _column_type(name)
+        values = found.get(name)
+        if values is None:
+            values = pa.nulls(n, kind)
+        elif values.type != kind:
+            values = values.cast(kind)
+        found[name] = pc.fill_null(values, "") if name in _TEXT else values
     ordered = [
         "run_id",
         "path",
-        *names,
+        *study.parameter_names,
         "status",
         "error",
         "engine",
@@ -195,8 +217,21 @@ def materialize(
         "wall_time_s",
         "config",
     ]
-    rest_columns = [c for c in table.columns if c not in ordered]
-    return table[ordered + rest_columns]
+    merged = {**columns, **found}
+    names = ordered + [c for c in merged if c not in ordered]
+    return pa.table({name: merged[name] for name in names})
+
+
+def _where(condition: Any, value: Any, otherwise: Any) -> Any:
+    """``value`` where ``condition`` holds, else ``otherwise`` (a missing column: null)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if otherwise is None:
+        otherwise = pa.nulls(len(condition), pa.string())
+    elif otherwise.type != pa.string():
+        otherwise = otherwise.cast(pa.string())
+    return pc.if_else(condition, value, otherwise)
 
 
 #: What a worker pool costs to start on this kind of machine (spawn, imports, loading the
@@ -365,12 +400,13 @@ def run_study(
             expansion = Expansion.join(parts) if parts else study.expand_columns()
             if len(expansion.run_ids) != total:
                 expansion = study.expand_columns()
-        table = materialize(study, expansion, store.load(), design)
-        store.write_table(table)
-        skipped = len(expansion.run_ids) - len(seen)
-        store.write_manifest(
-            _manifest(study, started, table, computed, skipped, workers, batch_size)
-        )
+        try:
+            arrow = materialize(study, expansion, store.load_table(), design)
+            skipped = len(expansion.run_ids) - len(seen)
+            manifest = _manifest(study, started, arrow, computed, skipped, workers, batch_size)
+            table = store.write_table(arrow, manifest)
+        finally:
+            store.sync()
     if interrupted:
         raise KeyboardInterrupt
     return SweepOutcome(
@@ -531,14 +567,17 @@ def _store(
 def _manifest(
     study: Study,
     started: datetime,
-    table: pd.DataFrame,
+    table: Any,
     computed: int,
     skipped: int,
     workers: int,
     batch_size: int,
 ) -> dict[str, Any]:
+    import pyarrow.compute as pc
+
     folder = study.source.parent if study.source is not None else Path.cwd()
-    status = table["status"].value_counts().to_dict()
+    counts = pc.value_counts(table["status"]).to_pylist()
+    status = {count["values"]: count["counts"] for count in counts}
     return {
         "study": study.name,
         "study_file": None if study.source is None else str(study.source.resolve()),
@@ -552,7 +591,7 @@ def _manifest(
         "design": type(study.design).__name__,
         "parameters": study.parameter_names,
         "paths": [name for name, _ in study.paths],
-        "runs": len(table),
+        "runs": table.num_rows,
         "ok": int(status.get("ok", 0)),
         "failed": int(status.get("failed", 0)),
         "pending": int(status.get("pending", 0)),

@@ -137,10 +137,11 @@ class LaneRunner:
             self._take(*self.queue.popleft())
 
     def finish(self) -> int:
-        """Wait for every queued chunk; return the rows stored."""
+        """Wait for every queued chunk; return the rows stored (the last part is written
+        in the background, while the sweep builds its table: ``store.sync`` waits)."""
         while self.queue:
             self._take(*self.queue.popleft())
-        self.pending.flush()
+        self.pending.flush(background=True)
         return self.pending.stored
 
     def _take(self, lane: Lane, part: slice, future: Future[tuple[np.ndarray, float]]) -> None:
@@ -177,10 +178,10 @@ class _Pending:
         if time.perf_counter() - self.since >= self.seconds:
             self.flush()
 
-    def flush(self) -> None:
+    def flush(self, background: bool = False) -> None:
         if self.columns:
             merged = {key: _concat([c[key] for c in self.columns]) for key in self.columns[0]}
-            self.store.append_columns(merged)
+            self.store.append_columns(merged, background)
             self.stored += len(merged["run_id"])
         if self.rows:
             self.store.append(self.rows)

@@ -8,11 +8,12 @@ from the parts at the end of a sweep and again when it resumes.
 
 from __future__ import annotations
 
-import contextlib
+import functools
 import json
 import os
 import uuid
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,12 @@ from typing import Any
 import pandas as pd
 
 __all__ = ["ResultsStore", "atomic_write", "atomic_write_text"]
+
+
+def _nullable() -> dict[Any, Any]:
+    import pyarrow as pa
+
+    return {pa.int64(): pd.Int64Dtype()}
 
 
 #: Columns whose values are unique per row: not dictionary-encoded (it would only cost).
@@ -47,7 +54,14 @@ class ResultsStore:
         self.parts.mkdir(parents=True, exist_ok=True)
         # The parts this store wrote, as tables: loading them again reads no file.
         self._written: dict[Path, Any] = {}
+        self._background: list[Future[None]] = []
         self.rows_written = 0
+
+    def sync(self) -> None:
+        """Wait until every part written in the background is in place (and raise the
+        error of one that failed)."""
+        while self._background:
+            self._background.pop(0).result()
 
     def clear(self) -> None:
         self._written.clear()
@@ -65,9 +79,10 @@ class ResultsStore:
         names = {key: None for row in rows for key in row}
         return self.append_columns({key: [row.get(key) for row in rows] for key in names})
 
-    def append_columns(self, columns: Mapping[str, Any]) -> Path:
+    def append_columns(self, columns: Mapping[str, Any], background: bool = False) -> Path:
         """Write one batch of rows, given as columns (lists or arrays of equal length), as a
-        new part, atomically."""
+        new part, atomically; with ``background``, on a thread of the store (its rows are
+        stored at once for :meth:`load`; :meth:`sync` waits for the file)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -83,20 +98,34 @@ class ResultsStore:
         else:
             # No dictionary encoding: most columns (run ids, configs, metrics) are unique
             # per row, where it costs several times the rest of the write.
-            atomic_write(final, lambda tmp: pq.write_table(table, tmp, use_dictionary=False))
+            def write() -> None:
+                atomic_write(final, lambda tmp: pq.write_table(table, tmp, use_dictionary=False))
+
             self._written[final] = table
+            if background:
+                self._background.append(_thread_pool().submit(write))
+            else:
+                write()
         self.rows_written += len(next(iter(columns.values()), ()))
         return final
 
     def load(self, columns: Sequence[str] | None = None) -> pd.DataFrame:
         """Every stored row (the last one wins for a repeated ``run_id``); only
         ``columns`` (with ``run_id``) when given."""
+        table = self.load_table(columns)
+        return pd.DataFrame() if table is None else table.to_pandas()
+
+    def load_table(self, columns: Sequence[str] | None = None) -> Any:
+        """:meth:`load` as an Arrow table (None when nothing is stored): the sweep's table
+        is built from it without pandas."""
         import pyarrow as pa
+        import pyarrow.compute as pc
         import pyarrow.parquet as pq
 
-        files = self.part_files()
+        # With the parts this store is still writing in the background.
+        files = sorted({*self.part_files(), *self._written})
         if not files:
-            return pd.DataFrame()
+            return None
         wanted = None if columns is None else ["run_id", *(c for c in columns if c != "run_id")]
 
         def read(file: Path) -> pa.Table:
@@ -105,86 +134,78 @@ class ResultsStore:
                 return pq.read_table(file, columns=wanted)
             return table if wanted is None else table.select(wanted)
 
+        tables = [read(f) for f in files]
         try:
-            tables = [read(f) for f in files]
-            frame: pd.DataFrame = pa.concat_tables(tables, promote_options="permissive").to_pandas()
+            table = pa.concat_tables(tables, promote_options="permissive")
         except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
-            frames = [pd.read_parquet(f, columns=wanted) for f in files]
-            frame = pd.concat(frames, ignore_index=True)
-        return frame.drop_duplicates("run_id", keep="last").reset_index(drop=True)
+            # Parts whose columns Arrow cannot unify (a column of numbers in one, of texts
+            # in another): pandas can, as objects.
+            frames = [t.to_pandas() for t in tables]
+            table = pa.Table.from_pandas(pd.concat(frames, ignore_index=True), preserve_index=False)
+        ids = table["run_id"]
+        if pc.count_distinct(ids).as_py() < len(ids):  # rerun rows: the last one wins
+            last = ~pd.Index(ids.to_numpy()).duplicated(keep="last")
+            table = table.filter(pa.array(last))
+        return table
 
     def done_ids(self) -> set[str]:
         frame = self.load(columns=["run_id"])
         return set() if frame.empty else set(frame["run_id"])
 
-    def write_table(self, table: pd.DataFrame) -> None:
-        """``results.parquet`` and ``results.csv``, each replaced atomically; written at
-        the same time, the CSV in two halves (pyarrow's writers release the GIL)."""
-        from concurrent.futures import ThreadPoolExecutor
-
+    def write_table(self, table: Any, manifest: Mapping[str, Any] | None = None) -> pd.DataFrame:
+        """``results.parquet`` and ``results.csv`` of ``table`` (an Arrow table), and
+        ``manifest.json`` when given, each replaced atomically and all at once (pyarrow's
+        writers release the GIL): a small sweep's ending costs a few milliseconds, not the
+        sum of its writes. Returns the table as pandas, every integer column nullable
+        (``Int64``), as pandas reads ``results.parquet``."""
         import pyarrow as pa
 
-        try:
-            arrow: pa.Table | None = pa.Table.from_pandas(table, preserve_index=False)
-        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
-            arrow = None  # mixed types in a column: pandas writes both
-        with ThreadPoolExecutor(max_workers=3, thread_name_prefix="curvtrack-table") as pool:
-            parquet = pool.submit(self._write_parquet, table, arrow)
-            self._write_csv(table, arrow, pool)
-            parquet.result()
+        pool = _thread_pool()
+        by_arrow = not any(
+            pa.types.is_boolean(t) or pa.types.is_nested(t) for t in table.schema.types
+        )
+        writes = [pool.submit(self._write_csv, table)] if by_arrow else []
+        if manifest is not None:
+            writes.append(pool.submit(self.write_manifest, manifest))
+        frame: pd.DataFrame = table.to_pandas(types_mapper=_nullable().get)
+        # The pandas dtypes go with the file, for pandas' readers.
+        meta = pa.Schema.from_pandas(frame, preserve_index=False).metadata
+        writes.append(pool.submit(self._write_parquet, table.replace_schema_metadata(meta)))
+        if not by_arrow:
+            # pyarrow would write these columns otherwise than pandas does (booleans as
+            # ``true``, nested values).
+            atomic_write(self.out / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
+        for write in writes:
+            write.result()
+        return frame
 
-    def _write_parquet(self, table: pd.DataFrame, arrow: Any) -> None:
+    def _write_parquet(self, table: Any) -> None:
         import pyarrow.parquet as pq
 
-        repeated = [c for c in table.columns if c not in _UNIQUE]
+        repeated = [c for c in table.column_names if c not in _UNIQUE]
+        atomic_write(
+            self.out / "results.parquet",
+            lambda tmp: pq.write_table(table, tmp, use_dictionary=repeated),
+        )
 
-        def write(tmp: Path) -> None:
-            if arrow is not None:
-                pq.write_table(arrow, tmp, use_dictionary=repeated)
-            else:
-                table.to_parquet(tmp, index=False, use_dictionary=repeated)
-
-        atomic_write(self.out / "results.parquet", write)
-
-    def _write_csv(self, table: pd.DataFrame, arrow: Any, pool: Any) -> None:
-        """By pyarrow's writer (fast), quoting only where needed, as pandas does, its two
-        halves at once; by pandas when a column does not convert, or pyarrow would write
-        it otherwise (booleans, nested values)."""
+    def _write_csv(self, table: Any) -> None:
+        """By pyarrow's writer (several times faster than pandas'), quoting only where
+        needed, as pandas does."""
         import pyarrow as pa
+        import pyarrow.csv as pcsv
 
-        texts = None
-        if arrow is not None and not any(
-            pa.types.is_boolean(t) or pa.types.is_nested(t) for t in arrow.schema.types
-        ):
-            half = arrow.num_rows // 2
-            pieces = [
-                pool.submit(_csv_bytes, arrow.slice(0, half), True),
-                pool.submit(_csv_bytes, arrow.slice(half), False),
-            ]
-            with contextlib.suppress(
-                pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError
-            ):
-                texts = [piece.result() for piece in pieces]
-
-        def write(tmp: Path) -> None:
-            if texts is None:
-                table.to_csv(tmp, index=False)
-                return
-            with tmp.open("wb") as f:
-                for text in texts:
-                    f.write(text)
-
-        atomic_write(self.out / "results.csv", write)
+        # Into memory, then the file at once: pyarrow's file stream writes it in pieces.
+        sink = pa.BufferOutputStream()
+        pcsv.write_csv(table, sink, pcsv.WriteOptions(quoting_style="needed"))
+        text = memoryview(sink.getvalue())
+        atomic_write(self.out / "results.csv", lambda tmp: tmp.write_bytes(text))
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         atomic_write_text(self.out / "manifest.json", json.dumps(manifest, indent=2, default=str))
 
 
-def _csv_bytes(arrow: Any, header: bool) -> memoryview:
-    import pyarrow as pa
-    import pyarrow.csv as pcsv
-
-    sink = pa.BufferOutputStream()
-    options = pcsv.WriteOptions(quoting_style="needed", include_header=header)
-    pcsv.write_csv(arrow, sink, options)
-    return memoryview(sink.getvalue())
+@functools.cache
+def _thread_pool() -> ThreadPoolExecutor:
+    """The threads that write a store's files (one pool a process: starting threads for
+    each sweep's few writes would cost more than some of the writes)."""
+    return ThreadPoolExecutor(max_workers=4, thread_name_prefix="curvtrack-store")

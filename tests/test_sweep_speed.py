@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -478,3 +479,55 @@ def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     again = run_study(study, workers=2, out=out, progress=False)
     assert (again.table["status"] == "ok").all()
     assert again.skipped == (table["status"] == "ok").sum()
+
+
+@pytest.mark.parametrize(("runs", "workers"), [(1000, 2), (100_000, 2), (37, 1), (5000, 4)])
+def test_lane_chunks_cover_the_sweep_and_shrink_towards_its_end(runs: int, workers: int) -> None:
+    """Guided sizes: never above the sweep's chunk size, at least 16 (or the chunk size),
+    shrinking as fewer runs are left, so the last chunks are short; they add up to the
+    sweep."""
+    from curvtrack.sweep.lanes import chunk_size
+
+    size = chunk_size(runs, workers)
+    sizes, left = [], runs
+    while left > 0:
+        sizes.append(min(chunk_size(runs, workers, left), left))
+        left -= sizes[-1]
+    assert sum(sizes) == runs
+    assert max(sizes) <= size
+    if runs >= 4 * workers * size:  # a sweep large enough starts at the full size
+        assert sizes[0] == size
+    assert all(a >= b for a, b in itertools.pairwise(sizes))  # never grows
+    assert all(s >= min(16, size) for s in sizes[:-1])
+    tail = sizes[-2 * workers :]
+    if len(sizes) > 4 * workers:
+        assert max(tail) <= max(size // 2, 16)  # the last chunks are short
+
+
+def test_a_sweep_pauses_the_garbage_collector_and_restores_it(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
+    """Off while the runs go (seen from a runner), on again after, also after an error;
+    left off when it was off."""
+    import gc
+
+    study = _random_study(write_study, "gc", 4, "position_error_limit: {{low: 3, high: 12}}")
+    seen: list[bool] = []
+
+    def runner(batch: object) -> list[dict[str, object]]:
+        seen.append(gc.isenabled())
+        raise RuntimeError("stop")
+
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError, match="stop"):
+        run_study(study, workers=1, out=tmp_path / "a", progress=False, runner=runner)
+    assert seen == [False]
+    assert gc.isenabled()
+    run_study(study, workers=2, out=tmp_path / "b", progress=False)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        run_study(study, workers=2, out=tmp_path / "c", progress=False, fresh=True)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

@@ -11,6 +11,7 @@ again skips every run whose resolved config (its ``run_id``) is already stored.
 from __future__ import annotations
 
 import functools
+import gc
 import itertools
 import math
 import os
@@ -292,6 +293,30 @@ def start_pool(workers: int | None = None, engine: str = "fast") -> float:
     return time.perf_counter() - start
 
 
+def _collector_paused(sweep: Callable[..., SweepOutcome]) -> Callable[..., SweepOutcome]:
+    """Run ``sweep`` with Python's cyclic garbage collector off (on again after, if it was).
+
+    A sweep makes many objects that live until it ends (run ids, config texts, the
+    design's points, the rows), and each full pass of the collector walks all of them and
+    every module's: about 3 ms of a 1,000-run sweep in a process that has run others,
+    more the larger the sweep. Reference counting still frees nearly everything at once;
+    the few cycles (an exception's traceback) wait for the end of the sweep.
+    """
+
+    @functools.wraps(sweep)
+    def paused(*args: Any, **kwargs: Any) -> SweepOutcome:
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return sweep(*args, **kwargs)
+        finally:
+            if enabled:
+                gc.enable()
+
+    return paused
+
+
+@_collector_paused
 def run_study(
     study: Study,
     *,

@@ -13,11 +13,12 @@ Ctrl-C, so an interruption loses only the chunks in flight.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,12 +69,24 @@ def lanes_of(
     return (lane if len(lane.positions) else None), chosen[~take].tolist()
 
 
-def chunk_size(runs: int, workers: int) -> int:
+def chunk_size(runs: int, workers: int, remaining: int | None = None) -> int:
     """Runs a chunk: enough that a chunk's overheads (some 200 us of array work in this
     thread) are small against its runs (about 50 us each), few enough that every thread
-    gets eight chunks or more (runs differ in length: the last chunks must be short) and
-    Ctrl-C waits little."""
-    return max(32, min(2000, math.ceil(runs / (8 * workers))))
+    gets eight chunks or more and Ctrl-C waits little. With ``remaining`` (the runs not yet
+    queued, this chunk's included), chunks shrink towards the end of the sweep, to a
+    quarter of what is left for each thread: runs differ in length, and the last
+    chunk's thread should not run alone for long."""
+    size = max(32, min(2000, math.ceil(runs / (8 * workers))))
+    if remaining is None:
+        return size
+    return max(min(size, 16), min(size, math.ceil(remaining / (4 * workers))))
+
+
+@functools.cache
+def _threads(workers: int) -> ThreadPoolExecutor:
+    """The threads that run the compiled loop, kept for the process (starting and joining
+    them for each sweep costs more than a small sweep's last chunk)."""
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="curvtrack-lane")
 
 
 class LaneRunner:
@@ -97,10 +110,10 @@ class LaneRunner:
         self.workers = workers
         self.bar = bar
         self.reference = reference
-        self.size = chunk_size(expected, workers)
+        self.expected = expected
+        self.queued = 0
         self.pending = _Pending(store, part_seconds)
         self.queue: deque[tuple[Lane, slice, Future[tuple[np.ndarray, float]]]] = deque()
-        self.executor: ThreadPoolExecutor | None = None
 
     def __enter__(self) -> LaneRunner:
         return self
@@ -108,12 +121,11 @@ class LaneRunner:
     def __exit__(self, *exc: object) -> None:
         for _, _, future in self.queue:
             future.cancel()
-        if self.executor is not None:
-            self.executor.shutdown(wait=True, cancel_futures=True)
-        # Chunks that finished while others were cancelled are kept.
+        # The chunks running finish; those that finished are kept.
+        wait([future for _, _, future in self.queue])
         while self.queue:
             lane, part, future = self.queue.popleft()
-            if future.done() and not future.cancelled() and future.exception() is None:
+            if not future.cancelled() and future.exception() is None:
                 self._take(lane, part, future)
         self.pending.flush()
 
@@ -123,13 +135,15 @@ class LaneRunner:
 
     def submit(self, lane: Lane) -> None:
         """Queue every chunk of ``lane``."""
-        if self.executor is None:
-            self.executor = ThreadPoolExecutor(
-                max_workers=self.workers, thread_name_prefix="curvtrack-lane"
-            )
-        for start in range(0, len(lane.positions), self.size):
-            part = slice(start, start + self.size)
-            self.queue.append((lane, part, self.executor.submit(_timed, lane, part)))
+        threads = _threads(self.workers)
+        start, runs = 0, len(lane.positions)
+        while start < runs:
+            remaining = max(self.expected - self.queued, runs - start)
+            size = chunk_size(self.expected, self.workers, remaining)
+            part = slice(start, start + size)
+            self.queue.append((lane, part, threads.submit(_timed, lane, part)))
+            start += size
+            self.queued += len(lane.positions[part])
 
     def poll(self) -> None:
         """Store the chunks finished so far (in order), without waiting."""

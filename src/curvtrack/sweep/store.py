@@ -30,7 +30,7 @@ def _nullable() -> dict[Any, Any]:
 
 
 #: Columns whose values are unique per row: not dictionary-encoded (it would only cost).
-_UNIQUE = frozenset({"run_id", "config", "wall_time_s"})
+_UNIQUE = frozenset({"run_id", "config"})
 
 
 def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
@@ -164,13 +164,15 @@ class ResultsStore:
         by_arrow = not any(
             pa.types.is_boolean(t) or pa.types.is_nested(t) for t in table.schema.types
         )
-        writes = [pool.submit(self._write_csv, table)] if by_arrow else []
-        if manifest is not None:
-            writes.append(pool.submit(self.write_manifest, manifest))
         frame: pd.DataFrame = table.to_pandas(types_mapper=_nullable().get)
         # The pandas dtypes go with the file, for pandas' readers.
         meta = pa.Schema.from_pandas(frame, preserve_index=False).metadata
+        # Only now the writers (which hold the GIL at times): the pandas work above
+        # would wait for them.
+        writes = [pool.submit(self._write_csv, table)] if by_arrow else []
         writes.append(pool.submit(self._write_parquet, table.replace_schema_metadata(meta)))
+        if manifest is not None:
+            writes.append(pool.submit(self.write_manifest, manifest))
         if not by_arrow:
             # pyarrow would write these columns otherwise than pandas does (booleans as
             # ``true``, nested values).
@@ -180,9 +182,16 @@ class ResultsStore:
         return frame
 
     def _write_parquet(self, table: Any) -> None:
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        repeated = [c for c in table.column_names if c not in _UNIQUE]
+        # Texts and counts repeat (paths, statuses, steps); floats, measured, seldom do,
+        # and a dictionary of unique values costs time and space.
+        repeated = [
+            field.name
+            for field in table.schema
+            if field.name not in _UNIQUE and not pa.types.is_floating(field.type)
+        ]
         atomic_write(
             self.out / "results.parquet",
             lambda tmp: pq.write_table(table, tmp, use_dictionary=repeated),

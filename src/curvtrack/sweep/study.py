@@ -23,6 +23,7 @@ import dataclasses
 import functools
 import hashlib
 import itertools
+import json
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -548,7 +549,11 @@ def study_from_dict(
     study = Study(
         name=name,
         source=source,
-        text_hash=hashlib.sha256((text or yaml.safe_dump(dict(data))).encode()).hexdigest(),
+        # A study given as a mapping: the hash of its canonical JSON (PyYAML's writer
+        # would take longer than a small sweep's expansion).
+        text_hash=hashlib.sha256(
+            (text or json.dumps(data, sort_keys=True, default=str)).encode()
+        ).hexdigest(),
         base=base,
         paths=tuple(paths),
         parameters=parameters,

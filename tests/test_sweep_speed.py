@@ -17,7 +17,7 @@ import pytest
 from curvtrack.config import ConfigError, config_from_dict
 from curvtrack.sweep import engine as engine_module
 from curvtrack.sweep import load_study, run, run_study
-from curvtrack.sweep.store import ResultsStore
+from curvtrack.sweep.store import ResultsStore, table_frame
 from curvtrack.sweep.study import Study, run_id_of
 from curvtrack.sweep.worker import run_batch, run_one
 
@@ -328,9 +328,9 @@ def test_an_expansion_in_chunks_is_the_whole_expansion(write_study: Callable[...
 def test_the_tables_written_from_arrow_are_what_pandas_writes_and_reads(
     tmp_path: Path, rows: int
 ) -> None:
-    """``write_table`` writes by pyarrow; pandas reads both files back as the frame it
-    returns (counts as nullable ``Int64``; every float to the bit; a text quoted, so an
-    empty one is not a missing value)."""
+    """``write_table`` writes by pyarrow; pandas reads both files back as ``table_frame``
+    gives the table (counts as nullable ``Int64``; every float to the bit; a text quoted,
+    so an empty one is not a missing value)."""
     import pyarrow as pa
 
     table = pa.table(
@@ -347,7 +347,8 @@ def test_the_tables_written_from_arrow_are_what_pandas_writes_and_reads(
             ),
         }
     )
-    frame = ResultsStore(tmp_path).write_table(table)
+    ResultsStore(tmp_path).write_table(table)
+    frame = table_frame(table)
     assert str(frame["steps"].dtype) == "Int64"
     back = pd.read_parquet(tmp_path / "results.parquet")
     pd.testing.assert_frame_equal(back, frame)
@@ -360,6 +361,31 @@ def test_the_tables_written_from_arrow_are_what_pandas_writes_and_reads(
     )
     pd.testing.assert_frame_equal(csv, frame, check_dtype=False)
     assert all(isinstance(v, str) for c in texts for v in csv[c])
+
+
+def test_the_pandas_metadata_made_once_a_schema_is_each_tables_own() -> None:
+    """The metadata kept for a schema (made from the first table's first row) is what
+    pyarrow makes from the whole of any table of that schema, with or without nulls."""
+    import pyarrow as pa
+
+    from curvtrack.sweep.store import _pandas_metadata
+
+    def table(steps: list[int | None], texts: list[str | None]) -> pa.Table:
+        return pa.table(
+            {
+                "run_id": pa.array([f"r{k}" for k in range(len(steps))], pa.string()),
+                "steps": pa.array(steps, pa.int64()),
+                "path_length": pa.array([0.5 * k for k in range(len(steps))], pa.float64()),
+                "termination": pa.array(texts, pa.string()),
+            }
+        )
+
+    first = table([1, 2, 3], ["a", "b", "c"])
+    later = table([None, 5, None, 7], [None, "x", "", "y"])
+    assert first.schema == later.schema
+    for t in (first, later, later.slice(0, 0)):
+        whole = pa.Schema.from_pandas(table_frame(t), preserve_index=False).metadata
+        assert _pandas_metadata(t) == whole
 
 
 def test_a_part_written_in_the_background_is_stored_at_once_and_on_disk_after_sync(

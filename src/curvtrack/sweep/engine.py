@@ -31,7 +31,7 @@ import pandas as pd
 
 from curvtrack import __version__
 from curvtrack.sweep.lanes import LaneRunner, lanes_of
-from curvtrack.sweep.store import ResultsStore
+from curvtrack.sweep.store import ResultsStore, table_frame
 from curvtrack.sweep.study import METRICS, Expansion, Study, load_study
 from curvtrack.sweep.worker import (
     ENGINES,
@@ -65,13 +65,19 @@ def default_workers() -> int:
 
 @dataclass(frozen=True, kw_only=True)
 class SweepOutcome:
-    """What a sweep did: the table, and how many runs it computed this time."""
+    """What a sweep did: its results table, and how many runs it computed this time."""
 
-    table: pd.DataFrame
+    results: Any  # the results table, as Arrow (what ``results.parquet`` holds)
     out: Path
     computed: int
     skipped: int
     interrupted: bool
+
+    @functools.cached_property
+    def table(self) -> pd.DataFrame:
+        """The results table as pandas, as pandas reads ``results.parquet`` (made when
+        first asked for: a sweep's product is its files)."""
+        return table_frame(self.results)
 
 
 def _batches(items: Sequence[Any], size: int) -> Iterator[list[Any]]:
@@ -429,20 +435,23 @@ def run_study(
             arrow = materialize(study, expansion, store.load_table(), design)
             skipped = len(expansion.run_ids) - len(seen)
             manifest = _manifest(study, started, arrow, computed, skipped, workers, batch_size)
-            table = store.write_table(arrow, manifest)
+            store.write_table(arrow, manifest)
         finally:
             store.sync()
     if interrupted:
         raise KeyboardInterrupt
     return SweepOutcome(
-        table=table, out=out, computed=computed, skipped=skipped, interrupted=interrupted
+        results=arrow, out=out, computed=computed, skipped=skipped, interrupted=interrupted
     )
 
 
-#: Settings a chunk of the expansion, and in the first chunk (small, to start the
-#: threads early).
+#: Settings a chunk of the expansion, and in the first chunk: a large study's threads
+#: start after some 8 ms of expansion, not its whole; a small study (up to 1,024 settings)
+#: expands at once, which measured faster than feeding the threads from 64 settings on
+#: (39.5 against 43.6 ms for 1,000 runs, the median of 21 sweeps each, alternated), as
+#: it makes fewer chunks and keeps the expansion off the threads' cores while they run.
 _EXPAND_CHUNK = 4096
-_EXPAND_FIRST = 64
+_EXPAND_FIRST = 1024
 
 
 def _queue_chunk(

@@ -20,7 +20,7 @@ from typing import Any
 
 import pandas as pd
 
-__all__ = ["ResultsStore", "atomic_write", "atomic_write_text"]
+__all__ = ["ResultsStore", "atomic_write", "atomic_write_text", "table_frame"]
 
 
 def _nullable() -> dict[Any, Any]:
@@ -84,7 +84,6 @@ class ResultsStore:
         new part, atomically; with ``background``, on a thread of the store (its rows are
         stored at once for :meth:`load`; :meth:`sync` waits for the file)."""
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
         final = self.parts / f"part-{stamp}-{uuid.uuid4().hex[:8]}.parquet"
@@ -99,7 +98,7 @@ class ResultsStore:
             # No dictionary encoding: most columns (run ids, configs, metrics) are unique
             # per row, where it costs several times the rest of the write.
             def write() -> None:
-                atomic_write(final, lambda tmp: pq.write_table(table, tmp, use_dictionary=False))
+                atomic_write(final, _parquet_writer(table, use_dictionary=False))
 
             self._written[final] = table
             if background:
@@ -152,23 +151,20 @@ class ResultsStore:
         frame = self.load(columns=["run_id"])
         return set() if frame.empty else set(frame["run_id"])
 
-    def write_table(self, table: Any, manifest: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    def write_table(self, table: Any, manifest: Mapping[str, Any] | None = None) -> None:
         """``results.parquet`` and ``results.csv`` of ``table`` (an Arrow table), and
         ``manifest.json`` when given, each replaced atomically and all at once (pyarrow's
         writers release the GIL): a small sweep's ending costs a few milliseconds, not the
-        sum of its writes. Returns the table as pandas, every integer column nullable
-        (``Int64``), as pandas reads ``results.parquet``."""
+        sum of its writes."""
         import pyarrow as pa
 
         pool = _thread_pool()
         by_arrow = not any(
             pa.types.is_boolean(t) or pa.types.is_nested(t) for t in table.schema.types
         )
-        frame: pd.DataFrame = table.to_pandas(types_mapper=_nullable().get)
-        # The pandas dtypes go with the file, for pandas' readers.
-        meta = pa.Schema.from_pandas(frame, preserve_index=False).metadata
-        # Only now the writers (which hold the GIL at times): the pandas work above
-        # would wait for them.
+        # The pandas dtypes go with the file, for pandas' readers; made before the writers
+        # start (they hold the GIL at times, and this would wait for them).
+        meta = _pandas_metadata(table)
         writes = [pool.submit(self._write_csv, table)] if by_arrow else []
         writes.append(pool.submit(self._write_parquet, table.replace_schema_metadata(meta)))
         if manifest is not None:
@@ -176,14 +172,13 @@ class ResultsStore:
         if not by_arrow:
             # pyarrow would write these columns otherwise than pandas does (booleans as
             # ``true``, nested values).
+            frame = table_frame(table)
             atomic_write(self.out / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
         for write in writes:
             write.result()
-        return frame
 
     def _write_parquet(self, table: Any) -> None:
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
         # Texts and counts repeat (paths, statuses, steps); floats, measured, seldom do,
         # and a dictionary of unique values costs time and space.
@@ -192,10 +187,7 @@ class ResultsStore:
             for field in table.schema
             if field.name not in _UNIQUE and not pa.types.is_floating(field.type)
         ]
-        atomic_write(
-            self.out / "results.parquet",
-            lambda tmp: pq.write_table(table, tmp, use_dictionary=repeated),
-        )
+        atomic_write(self.out / "results.parquet", _parquet_writer(table, use_dictionary=repeated))
 
     def _write_csv(self, table: Any) -> None:
         """By pyarrow's writer (several times faster than pandas'), quoting only where
@@ -211,6 +203,48 @@ class ResultsStore:
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         atomic_write_text(self.out / "manifest.json", json.dumps(manifest, indent=2, default=str))
+
+
+def _parquet_writer(table: Any, **options: Any) -> Callable[[Path], None]:
+    """Write ``table`` as Parquet: into memory, then the file in one write (pyarrow's own
+    file handling costs more than a small part's encoding)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    def write(tmp: Path) -> None:
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink, **options)
+        tmp.write_bytes(memoryview(sink.getvalue()))
+
+    return write
+
+
+#: The pandas metadata of each table schema seen, for :func:`_pandas_metadata`.
+_METADATA: dict[Any, Any] = {}
+
+
+def table_frame(table: Any) -> pd.DataFrame:
+    """An Arrow table as pandas reads it from ``results.parquet``: every integer column
+    nullable (``Int64``)."""
+    frame: pd.DataFrame = table.to_pandas(types_mapper=_nullable().get)
+    return frame
+
+
+def _pandas_metadata(table: Any) -> Any:
+    """The pandas metadata of :func:`table_frame` of ``table``, made once a process for
+    each schema: it depends on the columns' names and types only
+    (``tests/test_sweep_speed.py`` checks it against the whole table's), and pyarrow takes
+    about 1 ms to make it, a tenth of a small sweep's ending."""
+    import pyarrow as pa
+
+    meta = _METADATA.get(table.schema)
+    if meta is None:
+        if len(_METADATA) >= 64:
+            _METADATA.clear()
+        first = table_frame(table.slice(0, 1))
+        meta = pa.Schema.from_pandas(first, preserve_index=False).metadata
+        _METADATA[table.schema] = meta
+    return meta
 
 
 @functools.cache

@@ -482,7 +482,8 @@ def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     runs, finished or not, are all in the table as ok or pending, and so is every other."""
     from curvtrack.sweep import study as study_module
 
-    study = _random_study(write_study, "ctrl-c", 700, "theta_gain: {{low: 0.2, high: 0.9}}")
+    runs = engine_module._EXPAND_FIRST + 500  # two chunks
+    study = _random_study(write_study, "ctrl-c", runs, "theta_gain: {{low: 0.2, high: 0.9}}")
     real = study_module.Study._expand_range
     calls = []
 
@@ -497,10 +498,10 @@ def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     with pytest.raises(KeyboardInterrupt):
         run_study(study, workers=2, out=out, progress=False)
     table = pd.read_parquet(out / "results.parquet")
-    assert len(table) == 700
+    assert len(table) == runs
     assert set(table["status"]) <= {"ok", "pending"}
     # At most the first chunk ran (the chunks running when the interrupt came finish).
-    assert (table["status"] == "ok").sum() <= 64
+    assert (table["status"] == "ok").sum() <= engine_module._EXPAND_FIRST
     monkeypatch.setattr(study_module.Study, "_expand_range", real)
     again = run_study(study, workers=2, out=out, progress=False)
     assert (again.table["status"] == "ok").all()

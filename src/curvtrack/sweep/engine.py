@@ -434,8 +434,12 @@ def run_study(
         try:
             arrow = materialize(study, expansion, store.load_table(), design)
             skipped = len(expansion.run_ids) - len(seen)
-            manifest = _manifest(study, started, arrow, computed, skipped, workers, batch_size)
-            store.write_table(arrow, manifest)
+            store.write_table(
+                arrow,
+                functools.partial(
+                    _manifest, study, started, arrow, computed, skipped, workers, batch_size
+                ),
+            )
         finally:
             store.sync()
     if interrupted:

@@ -151,11 +151,13 @@ class ResultsStore:
         frame = self.load(columns=["run_id"])
         return set() if frame.empty else set(frame["run_id"])
 
-    def write_table(self, table: Any, manifest: Mapping[str, Any] | None = None) -> None:
+    def write_table(
+        self, table: Any, manifest: Callable[[], Mapping[str, Any]] | None = None
+    ) -> None:
         """``results.parquet`` and ``results.csv`` of ``table`` (an Arrow table), and
-        ``manifest.json`` when given, each replaced atomically and all at once (pyarrow's
-        writers release the GIL): a small sweep's ending costs a few milliseconds, not the
-        sum of its writes."""
+        ``manifest.json`` (made by ``manifest`` while the tables are written) when given,
+        each replaced atomically and all at once (pyarrow's writers release the GIL): a
+        small sweep's ending costs a few milliseconds, not the sum of its writes."""
         import pyarrow as pa
 
         pool = _thread_pool()
@@ -168,7 +170,7 @@ class ResultsStore:
         writes = [pool.submit(self._write_csv, table)] if by_arrow else []
         writes.append(pool.submit(self._write_parquet, table.replace_schema_metadata(meta)))
         if manifest is not None:
-            writes.append(pool.submit(self.write_manifest, manifest))
+            self.write_manifest(manifest())
         if not by_arrow:
             # pyarrow would write these columns otherwise than pandas does (booleans as
             # ``true``, nested values).

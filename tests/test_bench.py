@@ -28,6 +28,12 @@ def test_bench_quick_writes_every_figure(tmp_path: Path) -> None:
     assert [n / t for n, t in zip(scaling["runs"], scaling["seconds"], strict=True)] == (
         pytest.approx(scaling["runs_per_s"])
     )
+    # Every size measured in every round; its figure is the median of its samples.
+    import statistics
+
+    assert [len(found) for found in scaling["samples_s"]] == scaling["repeats"]
+    assert all(k >= scaling["rounds"] for k in scaling["repeats"])
+    assert scaling["seconds"] == [statistics.median(found) for found in scaling["samples_s"]]
     assert result["shell_loop_1000"]["extrapolated"] is True
     assert result["shell_loop_1000"]["ratio"] > 0
     assert len(result["path_length_scaling"]["seconds_per_run"]) == 3

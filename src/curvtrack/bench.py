@@ -169,7 +169,9 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     from curvtrack.sweep.engine import close_pool, start_pool
 
     sizes = [500, 2000, 5000] if quick else [1000, 10000, 100000]
-    repeats = [5, 3, 1] if quick else [7, 3, 1]
+    # In rounds, each size in turn, so that a slow spell of the machine falls on every
+    # size alike, not on the one measured in it; the small sweeps more times a round.
+    rounds, per_round = (2, [2, 1, 1]) if quick else (3, [3, 1, 1])
     big = 2000 if quick else 20000
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -181,18 +183,22 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
             "paper": _sweep_rate(base, None, big, folder),
             "waypoints": _sweep_rate(base, _sine_path(folder), big, folder),
         }
-        seconds = [
-            statistics.median(_sweep_seconds(base, None, n, folder) for _ in range(k))
-            for n, k in zip(sizes, repeats, strict=True)
-        ]
+        samples: list[list[float]] = [[] for _ in sizes]
+        for _ in range(rounds):
+            for n, k, found in zip(sizes, per_round, samples, strict=True):
+                found.extend(_sweep_seconds(base, None, n, folder) for _ in range(k))
+        seconds = [statistics.median(found) for found in samples]
         rates = [n / t for n, t in zip(sizes, seconds, strict=True)]
         fixed, per_run = _fixed_cost(sizes, seconds)
         result["scaling_runs"] = {
             "runs": sizes,
-            "repeats": repeats,
+            "repeats": [len(found) for found in samples],
+            "rounds": rounds,
             "seconds": seconds,
+            "samples_s": samples,
             "runs_per_s": rates,
-            "includes": "the same as the sweep above; the median of the repeats",
+            "includes": "the same as the sweep above; the median of the repeats, taken in "
+            "rounds of every size",
             "fixed_s": fixed,
             "per_run_s": per_run,
             "shape": _shape(rates),

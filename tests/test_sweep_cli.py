@@ -287,8 +287,7 @@ def _interrupt_kill_resume(
     assert proc.returncode == 0, err
     final = _parts(out)
     ids = _ids(final)
-    assert len(ids) == runs
-    assert len(set(ids)) == runs  # no run computed twice
+    assert len(set(ids)) == len(ids)  # no run computed twice
     # The parts written before each interruption are untouched.
     assert set(after_kill) <= set(final)
     table = pd.read_parquet(out / "results.parquet")
@@ -297,4 +296,7 @@ def _interrupt_kill_resume(
     assert (table["status"] == "ok").all()
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["skipped_as_done"] == len(_ids(after_kill))
+    # The last sweep's last rows are in the table only (it keeps them for a resume).
+    assert manifest["computed_this_call"] + manifest["skipped_as_done"] == runs
+    assert set(ids) <= set(table["run_id"])
     assert yaml.safe_load(study.read_text())["name"] == manifest["study"]

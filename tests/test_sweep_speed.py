@@ -388,40 +388,49 @@ def test_the_pandas_metadata_made_once_a_schema_is_each_tables_own() -> None:
         assert _pandas_metadata(t) == whole
 
 
-def test_a_part_written_in_the_background_is_stored_at_once_and_on_disk_after_sync(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+def test_rows_held_for_the_table_are_kept_by_results_parquet_or_else_by_a_part(
+    tmp_path: Path,
 ) -> None:
-    """The sweep's last part is written while its table is built: ``load`` sees its rows
-    before the file is there, ``sync`` waits for the file (and raises its error)."""
-    import threading
-
-    from curvtrack.sweep import store as store_module
-
-    gate = threading.Event()
-    real = store_module.atomic_write
-
-    def held(path: Path, write: Callable[[Path], object]) -> None:
-        assert gate.wait(10)
-        real(path, write)
+    """A sweep's last rows are held in memory: ``load`` sees them at once, and
+    ``results.parquet`` keeps them, for the next store, as stored rows (``ok`` or
+    ``failed``, never ``pending``); if the table is not written, ``write_held`` writes them
+    as a part. A ``results.parquet`` without the list of stored columns is not read."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
     store = ResultsStore(tmp_path)
-    store.append_columns({"run_id": ["a", "b"], "steps": [1, 2]})
-    monkeypatch.setattr(store_module, "atomic_write", held)
-    store.append_columns({"run_id": ["c"], "steps": [3]}, background=True)
-    assert len(store.part_files()) == 1  # the second is not written yet
+    store.append_columns({"run_id": ["a", "b"], "status": ["ok", "failed"], "steps": [1, 2]})
+    store.hold({"run_id": ["c"], "status": ["ok"], "steps": [3]})
+    assert len(store.part_files()) == 1
     assert store.load()["run_id"].tolist() == ["a", "b", "c"]
-    gate.set()
-    store.sync()
-    assert len(store.part_files()) == 2
-    assert ResultsStore(tmp_path).load()["steps"].tolist() == [1, 2, 3]
+    assert store.rows_written == 3
+    table = pa.table(
+        {
+            "run_id": ["a", "b", "c", "p"],
+            "path": ["paper"] * 4,
+            "status": ["ok", "failed", "ok", "pending"],
+            "steps": pa.array([1, 2, 3, None], pa.int64()),
+        }
+    )
+    store.write_table(table, stored=["run_id", "status", "steps"])
+    store.write_held()  # nothing left to write
+    assert len(store.part_files()) == 1
+    again = ResultsStore(tmp_path).load()
+    assert sorted(again["run_id"]) == ["a", "b", "c"]  # not the pending one
+    assert list(again.columns) == ["run_id", "status", "steps"]  # not the design's path
+    assert ResultsStore(tmp_path).done_ids() == {"a", "b", "c"}
 
-    def fail(path: Path, write: Callable[[Path], object]) -> None:
-        raise OSError("disk full")
+    other = ResultsStore(tmp_path / "other")
+    other.hold({"run_id": ["d"], "status": ["ok"], "steps": [4]})
+    other.write_held()  # as when the table's write fails
+    assert len(other.part_files()) == 1
+    assert other.rows_written == 1
+    assert ResultsStore(tmp_path / "other").load()["steps"].tolist() == [4]
 
-    monkeypatch.setattr(store_module, "atomic_write", fail)
-    store.append_columns({"run_id": ["d"], "steps": [4]}, background=True)
-    with pytest.raises(OSError, match="disk full"):
-        store.sync()
+    older = tmp_path / "older"
+    ResultsStore(older)
+    pq.write_table(table, older / "results.parquet")  # no list of stored columns
+    assert ResultsStore(older).load().empty
 
 
 def test_a_parameter_of_values_of_several_types_is_stored_as_text(

@@ -432,16 +432,17 @@ def run_study(
             if len(expansion.run_ids) != total:
                 expansion = study.expand_columns()
         try:
-            arrow = materialize(study, expansion, store.load_table(), design)
+            stored = store.load_table()
+            arrow = materialize(study, expansion, stored, design)
             skipped = len(expansion.run_ids) - len(seen)
-            store.write_table(
-                arrow,
-                functools.partial(
-                    _manifest, study, started, arrow, computed, skipped, workers, batch_size
-                ),
+            # The table's columns of stored values (a config comes from the design).
+            kept = [] if stored is None else [c for c in stored.column_names if c != "config"]
+            manifest = functools.partial(
+                _manifest, study, started, arrow, computed, skipped, workers, batch_size
             )
+            store.write_table(arrow, manifest, stored=kept)
         finally:
-            store.sync()
+            store.write_held()  # when the table was not written
     if interrupted:
         raise KeyboardInterrupt
     return SweepOutcome(

@@ -151,11 +151,11 @@ class LaneRunner:
             self._take(*self.queue.popleft())
 
     def finish(self) -> int:
-        """Wait for every queued chunk; return the rows stored (the last part is written
-        in the background, while the sweep builds its table: ``store.sync`` waits)."""
+        """Wait for every queued chunk; return the rows stored (the last ones held in
+        memory, for the sweep's table: see ``ResultsStore.hold``)."""
         while self.queue:
             self._take(*self.queue.popleft())
-        self.pending.flush(background=True)
+        self.pending.flush(hold=True)
         return self.pending.stored
 
     def _take(self, lane: Lane, part: slice, future: Future[tuple[np.ndarray, float]]) -> None:
@@ -192,10 +192,13 @@ class _Pending:
         if time.perf_counter() - self.since >= self.seconds:
             self.flush()
 
-    def flush(self, background: bool = False) -> None:
+    def flush(self, hold: bool = False) -> None:
         if self.columns:
             merged = {key: _concat([c[key] for c in self.columns]) for key in self.columns[0]}
-            self.store.append_columns(merged, background)
+            if hold:
+                self.store.hold(merged)
+            else:
+                self.store.append_columns(merged)
             self.stored += len(merged["run_id"])
         if self.rows:
             self.store.append(self.rows)

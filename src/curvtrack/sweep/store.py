@@ -13,7 +13,7 @@ import json
 import os
 import uuid
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -46,7 +46,8 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 class ResultsStore:
-    """Rows of one study, kept in ``<out>/parts/*.parquet``."""
+    """Rows of one study: in ``<out>/parts/*.parquet``, and in ``results.parquet`` once a
+    sweep has written it (its stored rows, those ``ok`` or ``failed``, count as a part)."""
 
     def __init__(self, out: Path) -> None:
         self.out = out
@@ -54,17 +55,13 @@ class ResultsStore:
         self.parts.mkdir(parents=True, exist_ok=True)
         # The parts this store wrote, as tables: loading them again reads no file.
         self._written: dict[Path, Any] = {}
-        self._background: list[Future[None]] = []
+        # Rows stored in memory only, until results.parquet holds them (see :meth:`hold`).
+        self._held: list[Any] = []
         self.rows_written = 0
-
-    def sync(self) -> None:
-        """Wait until every part written in the background is in place (and raise the
-        error of one that failed)."""
-        while self._background:
-            self._background.pop(0).result()
 
     def clear(self) -> None:
         self._written.clear()
+        self._held.clear()
         for f in self.parts.glob("*.parquet"):
             f.unlink()
         for name in ("results.parquet", "results.csv"):
@@ -79,10 +76,9 @@ class ResultsStore:
         names = {key: None for row in rows for key in row}
         return self.append_columns({key: [row.get(key) for row in rows] for key in names})
 
-    def append_columns(self, columns: Mapping[str, Any], background: bool = False) -> Path:
+    def append_columns(self, columns: Mapping[str, Any]) -> Path:
         """Write one batch of rows, given as columns (lists or arrays of equal length), as a
-        new part, atomically; with ``background``, on a thread of the store (its rows are
-        stored at once for :meth:`load`; :meth:`sync` waits for the file)."""
+        new part, atomically."""
         import pyarrow as pa
 
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
@@ -97,16 +93,33 @@ class ResultsStore:
         else:
             # No dictionary encoding: most columns (run ids, configs, metrics) are unique
             # per row, where it costs several times the rest of the write.
-            def write() -> None:
-                atomic_write(final, _parquet_writer(table, use_dictionary=False))
-
+            atomic_write(final, _parquet_writer(table, use_dictionary=False))
             self._written[final] = table
-            if background:
-                self._background.append(_thread_pool().submit(write))
-            else:
-                write()
         self.rows_written += len(next(iter(columns.values()), ()))
         return final
+
+    def hold(self, columns: Mapping[str, Any]) -> None:
+        """Store a sweep's last batch of rows in memory only: the sweep's table, written
+        next, keeps them (:meth:`write_table`), and a part would cost as much again. If the
+        table is not written, :meth:`write_held` writes them as a part."""
+        import pyarrow as pa
+
+        try:
+            self._held.append(pa.table(columns))
+        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: the pandas part
+            self.append_columns(columns)
+            return
+        self.rows_written += len(next(iter(columns.values()), ()))
+
+    def write_held(self) -> None:
+        """Write the rows :meth:`hold` keeps as a part (none once the table holds them)."""
+        import pyarrow as pa
+
+        if self._held:
+            table = pa.concat_tables(self._held, promote_options="permissive")
+            self._held.clear()
+            self.rows_written -= table.num_rows  # counted when held
+            self.append_columns({name: table[name] for name in table.column_names})
 
     def load(self, columns: Sequence[str] | None = None) -> pd.DataFrame:
         """Every stored row (the last one wins for a repeated ``run_id``); only
@@ -121,10 +134,6 @@ class ResultsStore:
         import pyarrow.compute as pc
         import pyarrow.parquet as pq
 
-        # With the parts this store is still writing in the background.
-        files = sorted({*self.part_files(), *self._written})
-        if not files:
-            return None
         wanted = None if columns is None else ["run_id", *(c for c in columns if c != "run_id")]
 
         def read(file: Path) -> pa.Table:
@@ -133,7 +142,12 @@ class ResultsStore:
                 return pq.read_table(file, columns=wanted)
             return table if wanted is None else table.select(wanted)
 
-        tables = [read(f) for f in files]
+        # Oldest first: the table's rows, the parts (by time), the rows held.
+        tables = [t for t in (self._consolidated(wanted),) if t is not None]
+        tables += [read(f) for f in self.part_files()]
+        tables += [t if wanted is None else t.select(wanted) for t in self._held]
+        if not tables:
+            return None
         try:
             table = pa.concat_tables(tables, promote_options="permissive")
         except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
@@ -147,17 +161,47 @@ class ResultsStore:
             table = table.filter(pa.array(last))
         return table
 
+    def _consolidated(self, wanted: list[str] | None) -> Any:
+        """The stored rows of ``results.parquet`` (``ok`` or ``failed``; its columns that
+        came from the store, as its metadata lists them), or None: no such file, one from
+        before this metadata, or one that cannot be read (its rows are in the parts, but
+        for a last batch held: those runs run again)."""
+        import pyarrow as pa
+        import pyarrow.compute as pc
+        import pyarrow.parquet as pq
+
+        file = self.out / "results.parquet"
+        if not file.exists():
+            return None
+        try:
+            meta = pq.read_schema(file).metadata or {}
+            if _STORED_KEY not in meta:
+                return None
+            stored = json.loads(meta[_STORED_KEY])
+            table = pq.read_table(file, columns=stored)
+        except (OSError, pa.ArrowInvalid, ValueError):
+            return None
+        table = table.filter(pc.is_in(table["status"], pa.array(["ok", "failed"])))
+        return table if wanted is None else table.select(wanted)
+
     def done_ids(self) -> set[str]:
         frame = self.load(columns=["run_id"])
         return set() if frame.empty else set(frame["run_id"])
 
     def write_table(
-        self, table: Any, manifest: Callable[[], Mapping[str, Any]] | None = None
+        self,
+        table: Any,
+        manifest: Callable[[], Mapping[str, Any]] | None = None,
+        stored: Sequence[str] = (),
     ) -> None:
         """``results.parquet`` and ``results.csv`` of ``table`` (an Arrow table), and
         ``manifest.json`` (made by ``manifest`` while the tables are written) when given,
         each replaced atomically and all at once (pyarrow's writers release the GIL): a
-        small sweep's ending costs a few milliseconds, not the sum of its writes."""
+        small sweep's ending costs a few milliseconds, not the sum of its writes.
+
+        ``stored``: the columns that hold stored rows' values (the others come from the
+        design); ``results.parquet`` lists them, and then keeps the rows held in memory.
+        """
         import pyarrow as pa
 
         pool = _thread_pool()
@@ -166,7 +210,9 @@ class ResultsStore:
         )
         # The pandas dtypes go with the file, for pandas' readers; made before the writers
         # start (they hold the GIL at times, and this would wait for them).
-        meta = _pandas_metadata(table)
+        meta = {**_pandas_metadata(table)}
+        if stored:
+            meta[_STORED_KEY] = json.dumps(["run_id", *(c for c in stored if c != "run_id")])
         writes = [pool.submit(self._write_csv, table)] if by_arrow else []
         writes.append(pool.submit(self._write_parquet, table.replace_schema_metadata(meta)))
         if manifest is not None:
@@ -178,6 +224,8 @@ class ResultsStore:
             atomic_write(self.out / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
         for write in writes:
             write.result()
+        if stored:
+            self._held.clear()  # results.parquet keeps them
 
     def _write_parquet(self, table: Any) -> None:
         import pyarrow as pa
@@ -220,6 +268,9 @@ def _parquet_writer(table: Any, **options: Any) -> Callable[[Path], None]:
 
     return write
 
+
+#: The key of ``results.parquet``'s metadata that lists the columns of stored rows.
+_STORED_KEY = b"curvtrack.stored_columns"
 
 #: The pandas metadata of each table schema seen, for :func:`_pandas_metadata`.
 _METADATA: dict[Any, Any] = {}

@@ -3,7 +3,9 @@
 Each finished batch becomes one part file, written to a temporary name and renamed into
 place, so a crash, Ctrl-C or kill loses at most the batches in flight and never leaves a
 torn file. ``results.parquet`` (and its CSV export) is the consolidated table, rebuilt
-from the parts at the end of a sweep and again when it resumes.
+from the stored rows at the end of a sweep and again when it resumes. It lists the
+columns that hold stored values, and its rows that are done count as stored: a sweep's
+last batch is held in memory and kept by the table alone (:meth:`ResultsStore.hold`).
 """
 
 from __future__ import annotations

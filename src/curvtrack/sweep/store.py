@@ -242,8 +242,8 @@ class ResultsStore:
         atomic_write(self.out / "results.parquet", _parquet_writer(table, use_dictionary=repeated))
 
     def _write_csv(self, table: Any) -> None:
-        """By pyarrow's writer (several times faster than pandas'), quoting only where
-        needed, as pandas does."""
+        """By pyarrow's writer (several times faster than pandas'): every text quoted (so
+        an empty text is not a missing value), numbers bare, a missing value empty."""
         import pyarrow as pa
         import pyarrow.csv as pcsv
 

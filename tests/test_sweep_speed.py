@@ -432,6 +432,11 @@ def test_rows_held_for_the_table_are_kept_by_results_parquet_or_else_by_a_part(
     pq.write_table(table, older / "results.parquet")  # no list of stored columns
     assert ResultsStore(older).load().empty
 
+    torn = tmp_path / "torn"
+    ResultsStore(torn).append_columns({"run_id": ["e"], "status": ["ok"], "steps": [5]})
+    (torn / "results.parquet").write_bytes(b"PAR1 not a table")
+    assert ResultsStore(torn).load()["run_id"].tolist() == ["e"]  # the parts still count
+
 
 def test_a_parameter_of_values_of_several_types_is_stored_as_text(
     tmp_path: Path, write_study: Callable[..., Path]

@@ -83,21 +83,30 @@ class ResultsStore:
         new part, atomically."""
         import pyarrow as pa
 
-        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
-        final = self.parts / f"part-{stamp}-{uuid.uuid4().hex[:8]}.parquet"
         try:
             table = pa.table(columns)
         except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a column
             frame = pd.DataFrame(dict(columns))
+            final = self._part_name()
             atomic_write(
                 final, lambda tmp: frame.to_parquet(tmp, index=False, use_dictionary=False)
             )
         else:
-            # No dictionary encoding: most columns (run ids, configs, metrics) are unique
-            # per row, where it costs several times the rest of the write.
-            atomic_write(final, _parquet_writer(table, use_dictionary=False))
-            self._written[final] = table
+            final = self._write_part(table)
         self.rows_written += len(next(iter(columns.values()), ()))
+        return final
+
+    def _part_name(self) -> Path:
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
+        return self.parts / f"part-{stamp}-{uuid.uuid4().hex[:8]}.parquet"
+
+    def _write_part(self, table: Any) -> Path:
+        """``table`` as a new part, atomically; kept for :meth:`load`."""
+        final = self._part_name()
+        # No dictionary encoding: most columns (run ids, configs, metrics) are unique
+        # per row, where it costs several times the rest of the write.
+        atomic_write(final, _parquet_writer(table, use_dictionary=False))
+        self._written[final] = table
         return final
 
     def hold(self, columns: Mapping[str, Any]) -> None:
@@ -120,8 +129,7 @@ class ResultsStore:
         if self._held:
             table = pa.concat_tables(self._held, promote_options="permissive")
             self._held.clear()
-            self.rows_written -= table.num_rows  # counted when held
-            self.append_columns({name: table[name] for name in table.column_names})
+            self._write_part(table)  # its rows were counted when held
 
     def load(self, columns: Sequence[str] | None = None) -> pd.DataFrame:
         """Every stored row (the last one wins for a repeated ``run_id``); only

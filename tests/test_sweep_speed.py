@@ -474,8 +474,8 @@ def test_runs_the_compiled_loop_leaves_go_to_the_reference_in_the_fast_lane(
     plain = run_study(study, workers=2, out=tmp_path / "plain", progress=False).table
     real = fast.run_matrix
 
-    def leaving(arm, path, settings):  # type: ignore[no-untyped-def]
-        out = real(arm, path, settings)
+    def leaving(arm, path, settings, entering=None):  # type: ignore[no-untyped-def]
+        out = real(arm, path, settings, entering)
         out[::3, k.R_STATUS] = k.UNHANDLED
         return out
 
@@ -543,6 +543,65 @@ def test_lane_chunks_cover_the_sweep_and_shrink_towards_its_end(runs: int, worke
     tail = sizes[-2 * workers :]
     if len(sizes) > 4 * workers:
         assert max(tail) <= max(size // 2, 16)  # the last chunks are short
+
+
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_each_threads_first_chunk_is_long_and_the_chunks_cover_the_lane(
+    tmp_path: Path, write_study: Callable[..., Path], workers: int
+) -> None:
+    """The first chunk of each thread holds a fifth of the runs for each of two threads
+    (they outlast the expansion's work done while they run); the rest are the guided
+    sizes; every run is queued once, in order, and stored."""
+    from tqdm import tqdm
+
+    from curvtrack.sweep.lanes import LaneRunner, chunk_size, first_chunk_size, lanes_of
+    from curvtrack.sweep.worker import cached_fast_setup
+
+    study = _random_study(write_study, "chunks", 300, "theta_gain: {{low: 0.2, high: 0.9}}")
+    (block,) = study.expand_columns().quick
+    lane, left = lanes_of(block, range(len(block.rows)), cached_fast_setup)
+    assert lane is not None
+    assert left == []
+    store = ResultsStore(tmp_path / "out")
+    with LaneRunner(
+        workers=workers, store=store, bar=tqdm(disable=True), reference=run_one, expected=300
+    ) as runner:
+        runner.submit(lane)
+        parts = [part for _, part, _ in runner.queue]
+        runner.started()
+        assert runner.finish() == 300
+    sizes = [min(part.stop, 300) - part.start for part in parts]
+    assert [part.start for part in parts] == [0, *itertools.accumulate(sizes)][:-1]
+    assert sum(sizes) == 300
+    assert first_chunk_size(300, workers) == math.ceil(300 / (2.5 * workers))
+    assert sizes[:workers] == [first_chunk_size(300, workers)] * workers
+    assert max(sizes[workers:], default=0) <= chunk_size(300, workers)
+    assert first_chunk_size(100_000, 2) == 2000
+    table = store.load_table()
+    assert table["run_id"].to_pylist() == block.run_ids
+
+
+def test_a_run_repeated_in_a_new_study_is_computed_and_stored_once(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
+    """A fresh sweep queues the runs before their ids are made: a repeated setting (a
+    random design over two values, on two paths) runs again but is stored once, and
+    every row of the table has its first run's values."""
+    study = _random_study(write_study, "repeats", 40, "theta_gain: [0.5, 0.7]", "paper, sine")
+    outcome = run_study(study, workers=2, out=tmp_path / "out", progress=False)
+    table = outcome.table
+    assert len(table) == 80
+    assert (table["status"] == "ok").all()
+    assert outcome.computed == 4
+    assert outcome.skipped == 76
+    assert table["run_id"].nunique() == 4
+    metrics = table.drop(columns=["wall_time_s"]).drop_duplicates()
+    assert len(metrics) == 4  # the rows of one run are alike
+    again = run_study(study, workers=2, out=tmp_path / "out", progress=False)
+    assert again.computed == 0
+    pd.testing.assert_frame_equal(
+        again.table.drop(columns=TIMING), table.drop(columns=TIMING), check_like=True
+    )
 
 
 def test_a_sweep_pauses_the_garbage_collector_and_restores_it(

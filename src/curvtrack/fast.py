@@ -180,13 +180,22 @@ def settings_matrix(tracker: Mapping[str, Sequence[Any]], lam0: float, mu0: floa
     return out
 
 
-def run_matrix(arm: RRArm, path: DesiredPath, settings: np.ndarray) -> np.ndarray:
+def run_matrix(
+    arm: RRArm,
+    path: DesiredPath,
+    settings: np.ndarray,
+    entering: Callable[[], object] | None = None,
+) -> np.ndarray:
     """The compiled loop on every row of a :func:`settings_matrix`: one row of outcomes a
-    run (``_kernel.R_*``). It holds no lock, so threads run it in parallel."""
+    run (``_kernel.R_*``). It holds no lock, so threads run it in parallel. ``entering``
+    is called last before the loop starts (see ``sweep.lanes``)."""
     from curvtrack import _kernel as k
 
     out = np.zeros((len(settings), k.N_RESULTS))
-    k.track_many(encode_path(path), float(arm.l1), float(arm.l2), settings, out, _NO_TRACE)
+    encoded, l1, l2 = encode_path(path), float(arm.l1), float(arm.l2)
+    if entering is not None:
+        entering()
+    k.track_many(encoded, l1, l2, settings, out, _NO_TRACE)
     return out
 
 

@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from curvtrack import __version__
-from curvtrack.sweep.lanes import LaneRunner, lanes_of
+from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore, table_frame
 from curvtrack.sweep.study import METRICS, Expansion, Study, load_study
 from curvtrack.sweep.worker import (
@@ -469,7 +469,13 @@ def _queue_chunk(
 ) -> int:
     """Queue the new runs of ``chunk``: its fast ones on ``lanes`` (all into ``slow`` when
     None), the others into ``slow``; the invalid ones stored as failed at once (their
-    number is returned)."""
+    number is returned).
+
+    With nothing stored yet, a quick block's runs go to the threads before their run ids
+    are made (the ids take about a tenth of a small sweep's time, and are made while the
+    runs go): a run repeated in the study runs again, and only its first row is stored.
+    Else the runs stored already are left out first.
+    """
 
     def new(run_id: str) -> bool:
         if run_id in done or run_id in seen:
@@ -477,13 +483,31 @@ def _queue_chunk(
         seen.add(run_id)
         return True
 
-    for block in chunk.quick:
-        positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
-        lane, left = (
-            (None, positions) if lanes is None else lanes_of(block, positions, cached_fast_setup)
-        )
-        if lane is not None and lanes is not None:
-            lanes.submit(lane)
+    early = lanes is not None and not done
+    queued: list[tuple[Lane | None, list[int]]] = []
+    if early and lanes is not None:
+        for block in chunk.quick:
+            lane, left = lanes_of(block, range(len(block.rows)), cached_fast_setup)
+            if lane is not None:
+                lanes.submit(lane)
+            queued.append((lane, left))
+        lanes.started()
+    for n, block in enumerate(chunk.quick):
+        if early:
+            lane, left = queued[n]
+            fresh = [new(run_id) for run_id in block.run_ids]
+            if lane is not None and not all(fresh):
+                lane.repeated.update(j for j in lane.positions.tolist() if not fresh[j])
+            left = [j for j in left if fresh[j]]
+        else:
+            positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
+            lane, left = (
+                (None, positions)
+                if lanes is None
+                else lanes_of(block, positions, cached_fast_setup)
+            )
+            if lane is not None and lanes is not None:
+                lanes.submit(lane)
         slow.extend((block.run_ids[j], block.config(j)) for j in left)
     invalid: list[dict[str, Any]] = []
     for k, run_id in enumerate(chunk.run_ids):

@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,7 +28,7 @@ import numpy as np
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import QuickRuns
 
-__all__ = ["Lane", "LaneRunner", "chunk_size", "lanes_of"]
+__all__ = ["Lane", "LaneRunner", "chunk_size", "first_chunk_size", "lanes_of"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -38,6 +39,9 @@ class Lane:
     setup: tuple[Any, Any]  # the mechanism and the path (see ``worker.fast_setup``)
     positions: np.ndarray  # the runs' positions in the block
     settings: np.ndarray  # their rows of the settings matrix
+    #: Positions whose run came earlier in the study (found once the run ids are made,
+    #: after the lane was queued): they run, but their rows are not stored.
+    repeated: set[int] = field(default_factory=set)
 
 
 def lanes_of(
@@ -58,7 +62,7 @@ def lanes_of(
     arm, path, lam0, mu0, margin, err0 = setup
     encode_path(path)  # here, not first in the threads (it fills the path's memo)
     chosen = np.asarray(positions, dtype=np.int64)
-    every = len(positions) == len(block.run_ids)  # positions are increasing: all of them
+    every = len(positions) == len(block.rows)  # positions are increasing: all of them
     tracker = {
         key: column if every else [column[j] for j in positions]
         for key, column in block.tracker.items()
@@ -80,6 +84,17 @@ def chunk_size(runs: int, workers: int, remaining: int | None = None) -> int:
     if remaining is None:
         return size
     return max(min(size, 16), min(size, math.ceil(remaining / (4 * workers))))
+
+
+def first_chunk_size(runs: int, workers: int) -> int:
+    """Runs in the first chunk of each thread: a fifth of the sweep's runs for each of two
+    threads (at most 2,000), so that the chunks outlast the work this thread still does on
+    the study after queueing them (its run ids and the table's design columns). A thread
+    that finishes a chunk while this one runs Python waits for the interpreter lock (up
+    to the switch interval, 5 ms) before it can take the next: with eight chunks a
+    thread from the start, a 1,000-run sweep took 2-3 ms longer (A/B, 100 alternated
+    sweeps)."""
+    return max(1, min(2000, math.ceil(runs / (2.5 * workers))))
 
 
 @functools.cache
@@ -112,8 +127,10 @@ class LaneRunner:
         self.reference = reference
         self.expected = expected
         self.queued = 0
+        self.chunks = 0
         self.pending = _Pending(store, part_seconds)
         self.queue: deque[tuple[Lane, slice, Future[tuple[np.ndarray, float]]]] = deque()
+        self._starts = threading.Semaphore(0)  # released as each chunk enters the loop
 
     def __enter__(self) -> LaneRunner:
         return self
@@ -140,10 +157,25 @@ class LaneRunner:
         while start < runs:
             remaining = max(self.expected - self.queued, runs - start)
             size = chunk_size(self.expected, self.workers, remaining)
+            if self.chunks < self.workers:
+                size = max(size, first_chunk_size(self.expected, self.workers))
             part = slice(start, start + size)
-            self.queue.append((lane, part, threads.submit(_timed, lane, part)))
+            future = threads.submit(_timed, lane, part, self._starts)
+            self.queue.append((lane, part, future))
+            self.chunks += 1
             start += size
             self.queued += len(lane.positions[part])
+
+    def started(self, timeout: float = 0.01) -> None:
+        """Wait (at most ``timeout``) until as many chunks as there are threads have
+        entered the compiled loop (at once after the first time: the threads are busy).
+
+        A thread needs the interpreter lock to start a chunk, and this thread, going on
+        with the study's Python, would give it up only at the switch interval (5 ms).
+        """
+        for _ in range(min(self.workers, len(self.queue))):
+            if not self._starts.acquire(timeout=timeout):
+                return
 
     def poll(self) -> None:
         """Store the chunks finished so far (in order), without waiting."""
@@ -160,16 +192,17 @@ class LaneRunner:
 
     def _take(self, lane: Lane, part: slice, future: Future[tuple[np.ndarray, float]]) -> None:
         out, seconds = future.result()
-        self.pending.add(_rows(lane, part, out, seconds, self.reference))
-        self.bar.update(len(lane.positions[part]))
+        columns, rows = _rows(lane, part, out, seconds, self.reference)
+        self.pending.add((columns, rows))
+        self.bar.update(len(columns["run_id"]) + len(rows))
 
 
-def _timed(lane: Lane, part: slice) -> tuple[np.ndarray, float]:
+def _timed(lane: Lane, part: slice, starts: threading.Semaphore) -> tuple[np.ndarray, float]:
     from curvtrack.fast import run_matrix
 
     start = time.perf_counter()
     arm, path = lane.setup
-    out = run_matrix(arm, path, lane.settings[part])
+    out = run_matrix(arm, path, lane.settings[part], starts.release)
     return out, time.perf_counter() - start
 
 
@@ -229,6 +262,11 @@ def _rows(
     arm, path = lane.setup
     settings = lane.settings[part]
     positions = lane.positions[part]
+    # Each run's wall time: its chunk's, shared by the runs of the chunk.
+    wall_time = seconds / max(len(positions), 1)
+    if lane.repeated:
+        first = np.array([j not in lane.repeated for j in positions.tolist()], dtype=bool)
+        settings, out, positions = settings[first], out[first], positions[first]
     ok = out[:, k.R_STATUS] == k.OK
     left = positions[~ok].tolist()
     if not ok.all():
@@ -243,6 +281,6 @@ def _rows(
     }
     columns.update(found)
     columns["engine"] = ["fast"] * n
-    columns["wall_time_s"] = np.full(n, seconds / max(len(positions) + len(left), 1))
+    columns["wall_time_s"] = np.full(n, wall_time)
     rows = [reference(block.run_ids[j], block.config(j)) for j in left]
     return columns, rows

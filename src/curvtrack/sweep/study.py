@@ -25,7 +25,7 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -187,7 +187,7 @@ class Study:
         n_paths = len(self.paths)
         size = len(points) * n_paths
         offset = start * n_paths
-        run_ids = [""] * size
+        own_ids = [""] * size
         errors = [""] * size
         configs: list[Mapping[str, Any] | None] = [None] * size
         quick: list[QuickRuns] = []
@@ -197,8 +197,6 @@ class Study:
                 block = template.resolve_many(path_name, points, p, n_paths)
                 if block.rows:
                     quick.append(block)
-                    for k, run_id in zip(block.rows, block.run_ids, strict=True):
-                        run_ids[k] = run_id
                     taken = set(block.rows)
             for i, point in enumerate(points):
                 k = i * n_paths + p
@@ -208,11 +206,11 @@ class Study:
                 try:
                     resolved = config_from_dict(raw, origin=f"{self.name}").resolved()
                 except ConfigError as exc:
-                    run_ids[k], errors[k] = run_id_of(raw), str(exc)
+                    own_ids[k], errors[k] = run_id_of(raw), str(exc)
                     continue
-                run_ids[k], configs[k] = run_id_of(resolved), resolved
+                own_ids[k], configs[k] = run_id_of(resolved), resolved
         return Expansion(
-            run_ids=run_ids,
+            own_ids=own_ids,
             paths=[name for name, _ in self.paths] * len(points),
             points=[start + i for i in range(len(points)) for _ in range(n_paths)],
             errors=errors,
@@ -225,9 +223,14 @@ class Study:
 @dataclass(frozen=True, kw_only=True)
 class Expansion:
     """Every run of a study as columns, in design order (setting by setting, the paths
-    within each): what :meth:`Study.expand` gives, without a config object per run."""
+    within each): what :meth:`Study.expand` gives, without a config object per run.
 
-    run_ids: list[str]
+    The run ids of the quick blocks are made when first asked for (:attr:`run_ids`): a
+    sweep queues their runs on the compiled loop first, from their settings alone.
+    """
+
+    #: The run id of each run that is not in a quick block (empty for those that are).
+    own_ids: list[str]
     paths: list[str]
     points: list[int]  # each run's index in ``Study.points()``
     errors: list[str]  # why the run's config is invalid; empty for a valid one
@@ -244,7 +247,7 @@ class Expansion:
         if len(parts) == 1:
             return parts[0]
         return Expansion(
-            run_ids=[v for part in parts for v in part.run_ids],
+            own_ids=[v for part in parts for v in part.own_ids],
             paths=[v for part in parts for v in part.paths],
             points=[v for part in parts for v in part.points],
             errors=[v for part in parts for v in part.errors],
@@ -252,6 +255,15 @@ class Expansion:
             quick=tuple(block for part in parts for block in part.quick),
             offset=parts[0].offset,
         )
+
+    @functools.cached_property
+    def run_ids(self) -> list[str]:
+        """Each run's ``run_id``, in order."""
+        ids = list(self.own_ids)
+        for block in self.quick:
+            for k, run_id in zip(block.rows, block.run_ids, strict=True):
+                ids[k - self.offset] = run_id
+        return ids
 
     def config_texts(self) -> list[str]:
         """Each run's :func:`~curvtrack.config.config_text` (empty for an invalid run), in
@@ -279,16 +291,40 @@ class QuickRuns:
     """The runs on one path whose settings vary tracker values only and pass their checks.
 
     Their resolved configs are the path's template with other tracker values: kept as one
-    column a tracker key (``tracker``) and the tracker section's JSON (``texts``), not as a
-    config per run.
+    column a tracker key (``tracker``), not as a config per run. The tracker section's JSON
+    of each run (``texts``) and its ``run_id`` are made when first asked for: the compiled
+    loop needs only the values, and a sweep starts it on them first.
     """
 
     path: str
     template: _Template
     rows: list[int]  # the runs' indices in the expansion
-    run_ids: list[str]
     tracker: dict[str, list[Any]]  # every tracker key, one value a run
-    texts: list[str]
+    #: The runs in groups of the same varied keys: each group's end, and its varied keys.
+    groups: tuple[tuple[int, tuple[str, ...]], ...]
+
+    @functools.cached_property
+    def texts(self) -> list[str]:
+        """Each run's tracker section, as compact, key-sorted JSON."""
+        texts: list[str] = []
+        start = 0
+        for stop, varied in self.groups:
+            columns = {key: values[start:stop] for key, values in self.tracker.items()}
+            texts.extend(self.template.texts(columns, varied))
+            start = stop
+        return texts
+
+    @functools.cached_property
+    def run_ids(self) -> list[str]:
+        """Each run's ``run_id``: the hash of :meth:`config_text`, from the template's
+        hashed head on."""
+        head, tail = self.template.head, self.template.tail
+        ids = []
+        for text in self.texts:
+            digest = head.copy()
+            digest.update((text + tail).encode())
+            ids.append(digest.hexdigest()[:16])
+        return ids
 
     def shifted(self, offset: int) -> QuickRuns:
         """The block with its runs' indices moved by ``offset`` (a chunk's first run)."""
@@ -385,9 +421,8 @@ class _Template:
         for i, point in enumerate(points):
             groups.setdefault(tuple(point), []).append(i)
         rows: list[int] = []
-        run_ids: list[str] = []
-        texts: list[str] = []
         tracker: dict[str, list[Any]] = {key: [] for key in self.kinds}
+        kept: list[tuple[int, tuple[str, ...]]] = []
         for dotted, members in groups.items():
             keys = [d[len(_TRACKER_PREFIX) :] for d in dotted if d.startswith(_TRACKER_PREFIX)]
             if len(keys) != len(dotted) or any(key not in self.kinds for key in keys):
@@ -408,25 +443,16 @@ class _Template:
                 chosen = np.flatnonzero(valid).tolist()
                 keep = [keep[j] for j in chosen]
                 columns = {key: _pick(values, chosen) for key, values in columns.items()}
-            block_texts = self._texts(columns, list(varied))
             for key, values in columns.items():
                 tracker[key].extend(values)
-            texts.extend(block_texts)
             rows.extend(members[j] * n_paths + column for j in keep)
-            for text in block_texts:
-                digest = self.head.copy()
-                digest.update((text + self.tail).encode())
-                run_ids.append(digest.hexdigest()[:16])
+            if keep:
+                kept.append((len(rows), tuple(varied)))
         return QuickRuns(
-            path=path_name,
-            template=self,
-            rows=rows,
-            run_ids=run_ids,
-            tracker=tracker,
-            texts=texts,
+            path=path_name, template=self, rows=rows, tracker=tracker, groups=tuple(kept)
         )
 
-    def _texts(self, columns: Mapping[str, list[Any]], varied: list[str]) -> list[str]:
+    def texts(self, columns: Mapping[str, list[Any]], varied: Sequence[str]) -> list[str]:
         """The tracker section's compact, key-sorted JSON of each run: the fixed text
         between the varied values, joined with each run's values (``json.dumps`` writes a
         float as its ``repr``, an int as its ``str``)."""

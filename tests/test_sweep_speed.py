@@ -545,13 +545,15 @@ def test_lane_chunks_cover_the_sweep_and_shrink_towards_its_end(runs: int, worke
         assert max(tail) <= max(size // 2, 16)  # the last chunks are short
 
 
+@pytest.mark.parametrize("expected", [300, 10_000])
 @pytest.mark.parametrize("workers", [1, 2, 3])
 def test_each_threads_first_chunk_is_long_and_the_chunks_cover_the_lane(
-    tmp_path: Path, write_study: Callable[..., Path], workers: int
+    tmp_path: Path, write_study: Callable[..., Path], workers: int, expected: int
 ) -> None:
-    """The first chunk of each thread holds a fifth of the runs for each of two threads
-    (they outlast the expansion's work done while they run); the rest are the guided
-    sizes; every run is queued once, in order, and stored."""
+    """The first chunk of each thread holds a fifth of the sweep's runs for each of two
+    threads (they outlast the expansion's work done while they run), but no more than
+    its share of the lane (a larger sweep's first lane is one chunk of its expansion);
+    the rest are the guided sizes; every run is queued once, in order, and stored."""
     from tqdm import tqdm
 
     from curvtrack.sweep.lanes import LaneRunner, chunk_size, first_chunk_size, lanes_of
@@ -564,7 +566,7 @@ def test_each_threads_first_chunk_is_long_and_the_chunks_cover_the_lane(
     assert left == []
     store = ResultsStore(tmp_path / "out")
     with LaneRunner(
-        workers=workers, store=store, bar=tqdm(disable=True), reference=run_one, expected=300
+        workers=workers, store=store, bar=tqdm(disable=True), reference=run_one, expected=expected
     ) as runner:
         runner.submit(lane)
         parts = [part for _, part, _ in runner.queue]
@@ -574,8 +576,10 @@ def test_each_threads_first_chunk_is_long_and_the_chunks_cover_the_lane(
     assert [part.start for part in parts] == [0, *itertools.accumulate(sizes)][:-1]
     assert sum(sizes) == 300
     assert first_chunk_size(300, workers) == math.ceil(300 / (2.5 * workers))
-    assert sizes[:workers] == [first_chunk_size(300, workers)] * workers
-    assert max(sizes[workers:], default=0) <= chunk_size(300, workers)
+    longest = max(first_chunk_size(expected, workers), chunk_size(expected, workers))
+    first = min(longest, math.ceil(300 / workers))
+    assert sizes[:workers] == [first] * workers
+    assert max(sizes[workers:], default=0) <= chunk_size(expected, workers)
     assert first_chunk_size(100_000, 2) == 2000
     table = store.load_table()
     assert table["run_id"].to_pylist() == block.run_ids

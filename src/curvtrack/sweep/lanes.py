@@ -157,8 +157,9 @@ class LaneRunner:
         while start < runs:
             remaining = max(self.expected - self.queued, runs - start)
             size = chunk_size(self.expected, self.workers, remaining)
-            if self.chunks < self.workers:
-                size = max(size, first_chunk_size(self.expected, self.workers))
+            if self.chunks < self.workers:  # and every thread gets a part of the lane
+                first = max(size, first_chunk_size(self.expected, self.workers))
+                size = min(first, math.ceil(runs / self.workers))
             part = slice(start, start + size)
             future = threads.submit(_timed, lane, part, self._starts)
             self.queue.append((lane, part, future))

@@ -32,7 +32,7 @@ import pandas as pd
 from curvtrack import __version__
 from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore, table_frame
-from curvtrack.sweep.study import METRICS, Expansion, Study, load_study
+from curvtrack.sweep.study import METRICS, Expansion, QuickRuns, Study, load_study
 from curvtrack.sweep.worker import (
     ENGINES,
     cached_fast_setup,
@@ -483,23 +483,10 @@ def _queue_chunk(
         seen.add(run_id)
         return True
 
-    early = lanes is not None and not done
-    queued: list[tuple[Lane | None, list[int]]] = []
-    if early and lanes is not None:
+    if lanes is not None and not done:
+        _queue_before_ids(chunk.quick, lanes, new, slow)
+    else:
         for block in chunk.quick:
-            lane, left = lanes_of(block, range(len(block.rows)), cached_fast_setup)
-            if lane is not None:
-                lanes.submit(lane)
-            queued.append((lane, left))
-        lanes.started()
-    for n, block in enumerate(chunk.quick):
-        if early:
-            lane, left = queued[n]
-            fresh = [new(run_id) for run_id in block.run_ids]
-            if lane is not None and not all(fresh):
-                lane.repeated.update(j for j in lane.positions.tolist() if not fresh[j])
-            left = [j for j in left if fresh[j]]
-        else:
             positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
             lane, left = (
                 (None, positions)
@@ -508,7 +495,7 @@ def _queue_chunk(
             )
             if lane is not None and lanes is not None:
                 lanes.submit(lane)
-        slow.extend((block.run_ids[j], block.config(j)) for j in left)
+            slow.extend((block.run_ids[j], block.config(j)) for j in left)
     invalid: list[dict[str, Any]] = []
     for k, run_id in enumerate(chunk.run_ids):
         config = chunk.configs[k]
@@ -531,6 +518,29 @@ def _queue_chunk(
     if invalid:
         store.append(invalid)
     return len(invalid)
+
+
+def _queue_before_ids(
+    blocks: Sequence[QuickRuns],
+    lanes: LaneRunner,
+    new: Callable[[str], bool],
+    slow: list[tuple[str, Mapping[str, Any]]],
+) -> None:
+    """Queue every run of ``blocks`` on ``lanes`` from its settings, then make the run ids
+    (while the threads run) and mark the runs that are not ``new`` as repeated: they run,
+    but are not stored. The runs the fast engine leaves go into ``slow`` if new."""
+    queued: list[tuple[QuickRuns, Lane | None, list[int]]] = []
+    for block in blocks:
+        lane, left = lanes_of(block, range(len(block.rows)), cached_fast_setup)
+        if lane is not None:
+            lanes.submit(lane)
+        queued.append((block, lane, left))
+    lanes.started()
+    for block, lane, left in queued:
+        fresh = [new(run_id) for run_id in block.run_ids]  # the ids are made here
+        if lane is not None and not all(fresh):
+            lane.repeated.update(j for j in lane.positions.tolist() if not fresh[j])
+        slow.extend((block.run_ids[j], block.config(j)) for j in left if fresh[j])
 
 
 def _use_pool(runs: int, workers: int, engine: str, startup: float) -> bool:

@@ -309,7 +309,11 @@ class QuickRuns:
         texts: list[str] = []
         start = 0
         for stop, varied in self.groups:
-            columns = {key: values[start:stop] for key, values in self.tracker.items()}
+            columns = (
+                self.tracker  # one group: all of it
+                if start == 0 and stop == len(self.rows)
+                else {key: values[start:stop] for key, values in self.tracker.items()}
+            )
             texts.extend(self.template.texts(columns, varied))
             start = stop
         return texts

@@ -18,6 +18,7 @@ from curvtrack.sweep.designs import (
     StudyError,
     parse_design,
     parse_parameter,
+    round_significant,
 )
 
 
@@ -176,6 +177,29 @@ def test_a_columns_values_are_each_points_value(parameter: Range) -> None:
     found = parameter.from_units(units)
     assert found == expected
     assert [type(v) for v in found] == [type(v) for v in expected]
+
+
+def test_rounding_to_12_digits_is_the_text_routes_to_the_bit() -> None:
+    """Brute force against ``float(f"{v:.12g}")``: values of every sign and decade
+    (subnormal to 1e300), values one unit from their decade's edges, values whose 13th
+    digit is a 5 (the rounding's halfway cases), and the special values."""
+    rng = np.random.default_rng(12)
+    decades = 10.0 ** np.arange(-40, 41, dtype=float)
+    values = np.concatenate(
+        [
+            rng.uniform(-1, 1, 100_000) * 10.0 ** rng.integers(-300, 300, 100_000),
+            rng.uniform(0, 20, 100_000),
+            np.round(rng.uniform(0, 20, 100_000), 12) + 5e-13,  # ...d5: near half a unit
+            decades,
+            np.nextafter(decades, 0.0),
+            np.nextafter(decades, np.inf),
+            [0.0, -0.0, math.nan, math.inf, -math.inf, 5e-324, 999999999999.5, 9.999999999995],
+        ]
+    )
+    expected = np.array([float(f"{v:.12g}") for v in values.tolist()])
+    found = round_significant(values)
+    assert all(type(v) is float for v in found)
+    assert np.array_equal(np.array(found).view(np.int64), expected.view(np.int64))
 
 
 def test_a_categoricals_column_is_each_points_value() -> None:

@@ -250,6 +250,100 @@ def test_valid_settings_is_tracker_settings_check_by_check() -> None:
     assert valid_settings(columns).tolist() == expected
 
 
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("position_error_limit", 5.0),
+        ("position_error_limit", -1.0),
+        ("increment_small_deg", 2.5),  # above some rows' large increment
+        ("max_steps", 0),
+        ("initial_driving", "mu"),
+        ("initial_driving", "bogus"),
+    ],
+)
+def test_valid_settings_checks_a_column_of_one_value_as_each_row(key: str, value: object) -> None:
+    """A key the sweep does not vary holds one value in every row, checked once: the rows
+    it fails (all, or those it fails with another column) are those ``TrackerSettings``
+    rejects."""
+    import dataclasses
+    import random
+
+    from curvtrack.settings import TrackerSettings, is_uniform, valid_settings
+
+    rng = random.Random(key + str(value))
+    defaults = TrackerSettings()
+    columns = {
+        f.name: [str(getattr(defaults, f.name)) if f.name in _ENUMS else getattr(defaults, f.name)]
+        * 200
+        for f in dataclasses.fields(TrackerSettings)
+    }
+    columns["increment_large_deg"] = [rng.choice([1.0, 2.0, 3.0]) for _ in range(200)]
+    columns[key] = [value] * 200
+    assert is_uniform(columns[key])
+    assert not is_uniform(columns["increment_large_deg"])
+    expected = []
+    for j in range(200):
+        try:
+            TrackerSettings(**{name: column[j] for name, column in columns.items()})
+        except ValueError:
+            expected.append(False)
+        else:
+            expected.append(True)
+    assert valid_settings(columns).tolist() == expected
+
+
+def test_settings_matrix_sets_a_column_of_one_value_as_each_row() -> None:
+    """The matrix of a table whose keys hold one value each, but one, is that of the same
+    table given as arrays (which are converted value by value), and holds the values."""
+    import dataclasses
+
+    import numpy as np
+
+    from curvtrack import _kernel as k
+    from curvtrack import fast
+    from curvtrack.settings import TrackerSettings
+
+    defaults = TrackerSettings(increment_large_deg=2.0)
+    gains = [0.1 * j for j in range(1, 9)]
+    tracker = {
+        f.name: [_plain(getattr(defaults, f.name))] * len(gains)
+        for f in dataclasses.fields(TrackerSettings)
+    }
+    tracker["theta_gain"] = gains
+    tracker["initial_driving"] = ["mu"] * len(gains)
+    matrix = fast.settings_matrix(tracker, 0.25, -0.5)
+    arrays = {key: np.array(column, dtype=object) for key, column in tracker.items()}
+    assert np.array_equal(matrix, fast.settings_matrix(arrays, 0.25, -0.5))  # type: ignore[arg-type]
+    assert matrix[:, k.S_GAIN].tolist() == gains
+    assert set(matrix[:, k.S_BIG].tolist()) == {math.radians(2.0)}
+    assert set(matrix[:, k.S_MU_FIRST].tolist()) == {1.0}
+    assert set(matrix[:, k.S_LAM0].tolist()) == {0.25}
+
+
+def _plain(value: object) -> object:
+    return str(value) if isinstance(value, str) else value
+
+
+@pytest.mark.parametrize(
+    ("column", "uniform"),
+    [
+        ([], False),
+        ([1.0], True),
+        ([2.0, 2.0, 2], True),
+        ([2.0, 2.5], False),
+        ([math.nan] * 3, True),
+        ([float("nan"), float("nan")], False),
+        (("mu", "mu"), True),
+    ],
+)
+def test_is_uniform(column: object, uniform: bool) -> None:
+    """One value in every row: compared with ``==``, an object with itself (so a column
+    of one NaN object is uniform, of two NaN objects not)."""
+    from curvtrack.settings import is_uniform
+
+    assert is_uniform(column) is uniform  # type: ignore[arg-type]
+
+
 _ENUMS = ("initial_driving", "approach_tangent", "step_rule_measure", "tangent_estimate")
 
 

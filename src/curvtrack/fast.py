@@ -23,7 +23,7 @@ import numpy as np
 from curvtrack.mechanisms.rr import RRArm
 from curvtrack.paths import CirclePath, LinePath, PolynomialPath, WaypointsPath
 from curvtrack.results import TrackSummary, build_summary
-from curvtrack.settings import TrackerSettings
+from curvtrack.settings import TrackerSettings, is_uniform
 from curvtrack.tracker import Termination, reachable_length
 
 if TYPE_CHECKING:
@@ -154,27 +154,34 @@ def settings_matrix(tracker: Mapping[str, Sequence[Any]], lam0: float, mu0: floa
     n = len(tracker["position_error_limit"])
     out = np.empty((n, k.N_SETTINGS))
 
+    # A key the sweep does not vary (as a rule, all but a few) is set once for every row.
+    def number(key: str, convert: Callable[[Any], float] | None = None) -> Any:
+        column = tracker[key]
+        if is_uniform(column):
+            return column[0] if convert is None else convert(column[0])
+        return column if convert is None else list(map(convert, column))
+
     def choice(key: str, value: str) -> list[float] | float:
         column = tracker[key]
-        if len(set(map(str, column))) == 1:  # the base's choice, as a rule
+        if is_uniform(column):
             return 1.0 if str(column[0]) == value else 0.0
         return [1.0 if str(v) == value else 0.0 for v in column]
 
-    out[:, k.S_LIMIT_E] = tracker["position_error_limit"]
-    out[:, k.S_LIMIT_T] = list(map(math.radians, tracker["tangential_error_limit_deg"]))
-    out[:, k.S_SPEED_RATIO] = tracker["speed_ratio_limit"]
-    out[:, k.S_BIG] = list(map(math.radians, tracker["increment_large_deg"]))
-    out[:, k.S_SMALL] = list(map(math.radians, tracker["increment_small_deg"]))
-    out[:, k.S_CURVATURE] = tracker["curvature_limit"]
-    out[:, k.S_RATE] = tracker["curvature_rate_limit"]
-    out[:, k.S_GAIN] = tracker["theta_gain"]
-    out[:, k.S_MAX_STEPS] = tracker["max_steps"]
+    out[:, k.S_LIMIT_E] = number("position_error_limit")
+    out[:, k.S_LIMIT_T] = number("tangential_error_limit_deg", math.radians)
+    out[:, k.S_SPEED_RATIO] = number("speed_ratio_limit")
+    out[:, k.S_BIG] = number("increment_large_deg", math.radians)
+    out[:, k.S_SMALL] = number("increment_small_deg", math.radians)
+    out[:, k.S_CURVATURE] = number("curvature_limit")
+    out[:, k.S_RATE] = number("curvature_rate_limit")
+    out[:, k.S_GAIN] = number("theta_gain")
+    out[:, k.S_MAX_STEPS] = number("max_steps")
     out[:, k.S_MU_FIRST] = choice("initial_driving", "mu")
     out[:, k.S_KEEP_CURRENT] = choice("approach_tangent", "current")
     out[:, k.S_USE_RATE] = choice("step_rule_measure", "geometric")
-    out[:, k.S_LOOKAHEAD] = tracker["step_rule_lookahead"]
+    out[:, k.S_LOOKAHEAD] = number("step_rule_lookahead")
     out[:, k.S_CHORD] = choice("tangent_estimate", "chord")
-    out[:, k.S_BOUNDARY] = tracker["boundary_margin"]
+    out[:, k.S_BOUNDARY] = number("boundary_margin")
     out[:, k.S_LAM0] = lam0
     out[:, k.S_MU0] = mu0
     return out

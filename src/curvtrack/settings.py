@@ -17,6 +17,7 @@ __all__ = [
     "StepRuleMeasure",
     "TangentEstimate",
     "TrackerSettings",
+    "is_uniform",
     "valid_settings",
 ]
 
@@ -132,7 +133,9 @@ def valid_settings(columns: Mapping[str, Sequence[Any]]) -> np.ndarray:
     import numpy as np
 
     def column(key: str) -> np.ndarray:
-        return np.asarray(columns[key], dtype=float)
+        values = columns[key]
+        # A key the sweep does not vary: its one value, checked once (broadcast).
+        return np.asarray(values[:1] if is_uniform(values) else values, dtype=float)
 
     with np.errstate(invalid="ignore"):
         ok = np.ones(len(columns["position_error_limit"]), dtype=bool)
@@ -146,8 +149,22 @@ def valid_settings(columns: Mapping[str, Sequence[Any]]) -> np.ndarray:
         ok &= column("increment_small_deg") <= column("increment_large_deg")
     for key, enum in _ENUMS.items():
         names = {str(e.value) for e in enum}
-        ok &= np.array([str(v) in names for v in columns[key]], dtype=bool)
+        choices = columns[key]
+        if is_uniform(choices):
+            ok &= str(choices[0]) in names
+        else:
+            ok &= np.array([str(v) in names for v in choices], dtype=bool)
     return ok
+
+
+def is_uniform(column: Sequence[Any]) -> bool:
+    """Whether ``column`` (a list or tuple; other sequences count as not) has one value
+    in every row, equal to its first, as a key the sweep does not vary has: a table of
+    settings then takes that value once. By ``list.count``, which compares identical
+    objects without calling ``==``: a few microseconds for a thousand rows."""
+    if not isinstance(column, list | tuple) or not column:
+        return False
+    return column.count(column[0]) == len(column)
 
 
 _ENUMS: dict[str, type[StrEnum]] = {

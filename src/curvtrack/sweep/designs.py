@@ -16,7 +16,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -144,10 +144,41 @@ class Range:
         if self.integer:
             return [round(v) for v in values.tolist()]
         # Round away float noise so that equal settings hash equally across designs.
-        return [float(f"{v:.12g}") for v in values.tolist()]
+        return cast(list[Value], round_significant(values))
 
 
 Parameter = Categorical | Range
+
+#: The powers of ten that are floats exactly (``10**22`` is the last).
+_POW10 = np.array([float(10**k) for k in range(23)])
+
+
+def round_significant(values: np.ndarray) -> list[float]:
+    """``[float(f"{v:.12g}") for v in values]`` (each value rounded to 12 significant
+    digits), the same bits, a few times faster for many values.
+
+    A value's 12 digits are ``m = rint(v * 10**s)`` with ``s = 11 - floor(log10|v|)``,
+    and its rounded value is ``m / 10**s``: a correctly rounded quotient of two exact
+    floats, so the nearest float to ``m`` times ``10**-s``, as parsing the text gives.
+    The product ``v * 10**s`` (below 1e12) is off from its exact value by at most 6e-5,
+    which can change the rounding only near half a unit, so a value within 1e-3 of half
+    a unit, outside 1e-11 <= |v| < 1e12, at the edge of its decade, zero or not finite
+    takes the text route (about one value in 500).
+    """
+    with np.errstate(all="ignore"):
+        size = np.abs(values)
+        shift = 11.0 - np.floor(np.log10(size))
+        fast = np.isfinite(shift) & (shift >= 0) & (shift <= 22)
+        scale = _POW10[np.where(fast, shift, 0).astype(np.intp)]
+        scaled = values * scale
+        digits = np.rint(scaled)
+        fast &= (np.abs(scaled) >= 1e11 + 1) & (np.abs(scaled) < 1e12 - 1)
+        fast &= np.abs(np.abs(scaled - np.trunc(scaled)) - 0.5) > 1e-3
+        rounded: list[float] = (digits / scale).tolist()
+    if not fast.all():
+        for j in np.flatnonzero(~fast).tolist():
+            rounded[j] = float(f"{float(values[j]):.12g}")
+    return rounded
 
 
 def parse_parameter(name: str, spec: Any) -> Parameter:

@@ -365,7 +365,7 @@ def run_study(
     )
     if all_slow and _use_pool(total, workers, engine, startup):
         _pool(workers, engine)
-    done = store.done_ids()
+    done: set[str] = set() if fresh else store.done_ids()  # fresh: the store was cleared
     seen: set[str] = set()
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm

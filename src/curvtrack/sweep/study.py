@@ -197,6 +197,8 @@ class Study:
                 block = template.resolve_many(path_name, points, p, n_paths)
                 if block.rows:
                     quick.append(block)
+                    if len(block.rows) == len(points):
+                        continue  # the block takes every run on this path
                     taken = set(block.rows)
             for i, point in enumerate(points):
                 k = i * n_paths + p
@@ -212,7 +214,7 @@ class Study:
         return Expansion(
             own_ids=own_ids,
             paths=[name for name, _ in self.paths] * len(points),
-            points=[start + i for i in range(len(points)) for _ in range(n_paths)],
+            points=[i for i in range(start, start + len(points)) for _ in range(n_paths)],
             errors=errors,
             configs=configs,
             quick=tuple(block.shifted(offset) for block in quick),
@@ -401,17 +403,20 @@ class _Template:
             return None
         return _Template(resolved)
 
-    def _canonical(self, key: str, values: list[Any]) -> tuple[list[Any], list[bool]]:
+    def _canonical(self, key: str, values: list[Any]) -> tuple[list[Any], list[bool] | None]:
         """Each value in the form the full validation gives it, and whether it can be taken
-        here without that validation (the right type, finite)."""
+        here without that validation (the right type, finite): None when every one can."""
         kind = self.kinds[key]
+        types = set(map(type, values))
         if kind is float:
-            if all(type(v) is float for v in values) and np.isfinite(values).all():
-                return values, [True] * len(values)  # a range's values: finite floats
+            if types <= {float} and np.isfinite(values).all():
+                return values, None  # a range's values: finite floats
             ok = [(type(v) is float or type(v) is int) and math.isfinite(v) for v in values]
             return [float(v) if good else v for v, good in zip(values, ok, strict=True)], ok
         if kind is int:
-            return values, [type(v) is int for v in values]
+            return values, None if types <= {int} else [type(v) is int for v in values]
+        if types <= {str} and set(values) <= kind:
+            return values, None
         return values, [type(v) is str and v in kind for v in values]
 
     def resolve_many(
@@ -421,9 +426,13 @@ class _Template:
         full validation); run ``i`` of the points is run ``i * n_paths + column``."""
         from curvtrack.settings import valid_settings
 
+        names = list(map(tuple, points))
         groups: dict[tuple[str, ...], list[int]] = {}
-        for i, point in enumerate(points):
-            groups.setdefault(tuple(point), []).append(i)
+        if names and names.count(names[0]) == len(names):  # a sampled design, as a rule
+            groups[names[0]] = list(range(len(names)))
+        else:
+            for i, point in enumerate(names):
+                groups.setdefault(point, []).append(i)
         rows: list[int] = []
         tracker: dict[str, list[Any]] = {key: [] for key in self.kinds}
         kept: list[tuple[int, tuple[str, ...]]] = []
@@ -431,13 +440,14 @@ class _Template:
             keys = [d[len(_TRACKER_PREFIX) :] for d in dotted if d.startswith(_TRACKER_PREFIX)]
             if len(keys) != len(dotted) or any(key not in self.kinds for key in keys):
                 continue
-            ok = [True] * len(members)
+            ok: list[bool] | None = None  # None: every member's values can be taken
             varied: dict[str, list[Any]] = {}
             for key, name in zip(keys, dotted, strict=True):
                 values, good = self._canonical(key, [points[i][name] for i in members])
                 varied[key] = values
-                ok = [a and b for a, b in zip(ok, good, strict=True)]
-            keep = [j for j, good in enumerate(ok) if good]
+                if good is not None:
+                    ok = good if ok is None else [a and b for a, b in zip(ok, good, strict=True)]
+            keep = list(range(len(members))) if ok is None else [j for j, g in enumerate(ok) if g]
             columns = {
                 key: _pick(varied[key], keep) if key in varied else [base] * len(keep)
                 for key, base in self.tracker.items()
@@ -449,7 +459,7 @@ class _Template:
                 columns = {key: _pick(values, chosen) for key, values in columns.items()}
             for key, values in columns.items():
                 tracker[key].extend(values)
-            rows.extend(members[j] * n_paths + column for j in keep)
+            rows.extend([members[j] * n_paths + column for j in keep])
             if keep:
                 kept.append((len(rows), tuple(varied)))
         return QuickRuns(

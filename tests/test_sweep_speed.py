@@ -583,6 +583,31 @@ def test_runs_the_compiled_loop_leaves_go_to_the_reference_in_the_fast_lane(
     )
 
 
+def test_the_fast_lanes_rows_of_many_chunks_and_paths_are_the_reference_engines(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
+    """Independent of the lanes: a study on three paths, cut into many chunks on two
+    threads (their summaries made a lane at a time), gives the table the reference engine
+    gives run by run in worker order, row for row (position errors within 1e-9 mm)."""
+    study = _random_study(
+        write_study, "lanes", 60, "theta_gain: {{low: 0.2, high: 0.9}}", "paper, sine, circle"
+    )
+    fast = run_study(study, workers=2, out=tmp_path / "fast", progress=False).table
+    reference = run_study(
+        study, workers=1, out=tmp_path / "ref", progress=False, engine="reference"
+    ).table
+    assert len(fast) == 180
+    assert set(fast["path"]) == {"paper", "sine", "circle"}
+    assert (fast["engine"] == "fast").sum() > 150
+    pd.testing.assert_frame_equal(
+        fast.drop(columns=[*TIMING, "engine"]),
+        reference.drop(columns=[*TIMING, "engine"]),
+        check_exact=False,
+        rtol=0,
+        atol=1e-9,
+    )
+
+
 def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:

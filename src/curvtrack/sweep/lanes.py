@@ -3,7 +3,8 @@
 A study's runs that vary tracker values only (:class:`~curvtrack.sweep.study.QuickRuns`)
 need no config object and no worker process: each path's runs become one settings matrix,
 cut into chunks that the compiled loop runs on ``workers`` threads (it holds no lock), and
-each chunk's outcomes become summary columns by array arithmetic. Nothing here is per run
+the outcomes of the chunks finished become summary columns by array arithmetic, a lane at
+a time when they are stored. Nothing here is per run
 in Python but the run ids and the runs the fast engine leaves to the reference (done
 here, one by one, and marked so).
 
@@ -193,9 +194,9 @@ class LaneRunner:
 
     def _take(self, lane: Lane, part: slice, future: Future[tuple[np.ndarray, float]]) -> None:
         out, seconds = future.result()
-        columns, rows = _rows(lane, part, out, seconds, self.reference)
-        self.pending.add((columns, rows))
-        self.bar.update(len(columns["run_id"]) + len(rows))
+        finished, rows = _finished(lane, part, out, seconds, self.reference)
+        self.pending.add(finished, rows)
+        self.bar.update((0 if finished is None else len(finished.positions)) + len(rows))
 
 
 def _timed(lane: Lane, part: slice, starts: threading.Semaphore) -> tuple[np.ndarray, float]:
@@ -207,28 +208,39 @@ def _timed(lane: Lane, part: slice, starts: threading.Semaphore) -> tuple[np.nda
     return out, time.perf_counter() - start
 
 
+@dataclass(frozen=True, kw_only=True)
+class _Finished:
+    """The runs of a chunk that the fast engine finished: their outcomes, kept as arrays
+    until the rows are stored (the summaries of many chunks are then made at once)."""
+
+    lane: Lane
+    positions: np.ndarray  # the runs' positions in the lane's block
+    settings: np.ndarray  # their rows of the settings matrix
+    out: np.ndarray  # their rows of outcomes
+    wall_time: np.ndarray  # each run's wall time: its chunk's, shared by its runs
+
+
 class _Pending:
     """Finished rows not yet in the store: written as one part at least every
     ``seconds`` (a part a chunk would cost more than the chunk at small chunks)."""
 
     def __init__(self, store: ResultsStore, seconds: float) -> None:
         self.store, self.seconds = store, seconds
-        self.columns: list[dict[str, Any]] = []
+        self.finished: list[_Finished] = []
         self.rows: list[dict[str, Any]] = []
         self.since = time.perf_counter()
         self.stored = 0
 
-    def add(self, found: tuple[dict[str, Any], list[dict[str, Any]]]) -> None:
-        columns, rows = found
-        if len(columns["run_id"]):
-            self.columns.append(columns)
+    def add(self, finished: _Finished | None, rows: list[dict[str, Any]]) -> None:
+        if finished is not None:
+            self.finished.append(finished)
         self.rows.extend(rows)
         if time.perf_counter() - self.since >= self.seconds:
             self.flush()
 
     def flush(self, hold: bool = False) -> None:
-        if self.columns:
-            merged = {key: _concat([c[key] for c in self.columns]) for key in self.columns[0]}
+        if self.finished:
+            merged = _columns(self.finished)
             if hold:
                 self.store.hold(merged)
             else:
@@ -237,7 +249,7 @@ class _Pending:
         if self.rows:
             self.store.append(self.rows)
             self.stored += len(self.rows)
-        self.columns, self.rows = [], []
+        self.finished, self.rows = [], []
         self.since = time.perf_counter()
 
 
@@ -247,23 +259,20 @@ def _concat(parts: list[Any]) -> Any:
     return [v for part in parts for v in part]
 
 
-def _rows(
+def _finished(
     lane: Lane,
     part: slice,
     out: np.ndarray,
     seconds: float,
     reference: Callable[[str, Mapping[str, Any]], dict[str, Any]],
-) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """A chunk's rows: the fast engine's as columns, and the reference's rows of the runs
+) -> tuple[_Finished | None, list[dict[str, Any]]]:
+    """A chunk's runs that the fast engine finished, and the reference's rows of the runs
     it left (an initial pose or a step it does not handle)."""
     from curvtrack import _kernel as k
-    from curvtrack.fast import summary_columns
 
     block = lane.block
-    arm, path = lane.setup
     settings = lane.settings[part]
     positions = lane.positions[part]
-    # Each run's wall time: its chunk's, shared by the runs of the chunk.
     wall_time = seconds / max(len(positions), 1)
     if lane.repeated:
         first = np.array([j not in lane.repeated for j in positions.tolist()], dtype=bool)
@@ -272,16 +281,49 @@ def _rows(
     left = positions[~ok].tolist()
     if not ok.all():
         settings, out, positions = settings[ok], out[ok], positions[ok]
-    found = summary_columns(arm, path, settings, out)
-    take = positions.tolist()
-    n = len(take)
-    columns: dict[str, Any] = {
-        "run_id": [block.run_ids[j] for j in take],
-        "status": ["ok"] * n,
-        "error": [""] * n,
-    }
-    columns.update(found)
-    columns["engine"] = ["fast"] * n
-    columns["wall_time_s"] = np.full(n, wall_time)
     rows = [reference(block.run_ids[j], block.config(j)) for j in left]
-    return columns, rows
+    if not len(positions):
+        return None, rows
+    finished = _Finished(
+        lane=lane,
+        positions=positions,
+        settings=settings,
+        out=out,
+        wall_time=np.full(len(positions), wall_time),
+    )
+    return finished, rows
+
+
+def _columns(finished: list[_Finished]) -> dict[str, Any]:
+    """The rows of finished runs, in order, as columns: the summaries of each lane's
+    consecutive runs made at once (array arithmetic: row by row the same bits; a chunk's
+    own would cost some 60 us a chunk, a tenth of a small sweep's Python)."""
+    from curvtrack.fast import summary_columns
+
+    groups: list[list[_Finished]] = []
+    for item in finished:
+        if groups and groups[-1][0].lane is item.lane:
+            groups[-1].append(item)
+        else:
+            groups.append([item])
+    parts: list[dict[str, Any]] = []
+    for group in groups:
+        lane = group[0].lane
+        arm, path = lane.setup
+        positions = _concat([f.positions for f in group])
+        settings = np.concatenate([f.settings for f in group])
+        out = np.concatenate([f.out for f in group])
+        n = len(positions)
+        run_ids = lane.block.run_ids
+        columns: dict[str, Any] = {
+            "run_id": [run_ids[j] for j in positions.tolist()],
+            "status": ["ok"] * n,
+            "error": [""] * n,
+        }
+        columns.update(summary_columns(arm, path, settings, out))
+        columns["engine"] = ["fast"] * n
+        columns["wall_time_s"] = _concat([f.wall_time for f in group])
+        parts.append(columns)
+    if len(parts) == 1:
+        return parts[0]
+    return {key: _concat([c[key] for c in parts]) for key in parts[0]}

@@ -114,6 +114,26 @@ def test_malformed_yaml(tmp_path: Path) -> None:
     assert one_line(exc).startswith(f"{file}: ")
 
 
+def test_a_file_read_again_is_its_text_now_and_each_read_its_own_data(tmp_path: Path) -> None:
+    """The parse of a text is kept for the process: a file read again gives the text it
+    holds now, a malformed one fails each time, and each caller's data is its own."""
+    from curvtrack.config import _read_yaml_file
+
+    file = write(tmp_path, "a: {b: [1, 2.5, x]}\nc: !!set {p, q}\n")
+    first, _, _ = _read_yaml_file(file)
+    second, _, _ = _read_yaml_file(file)
+    assert first == second == {"a": {"b": [1, 2.5, "x"]}, "c": {"p", "q"}}
+    first["a"]["b"].append(3)  # type: ignore[index]
+    first["c"].add("r")  # type: ignore[index]
+    assert _read_yaml_file(file)[0] == second == {"a": {"b": [1, 2.5, "x"]}, "c": {"p", "q"}}
+    write(tmp_path, "a: {b: [7]}\n")
+    assert _read_yaml_file(file)[0] == {"a": {"b": [7]}}
+    write(tmp_path, "a: [1\n")
+    for _ in range(2):
+        with pytest.raises(ConfigError, match="malformed YAML"):
+            _read_yaml_file(file)
+
+
 def test_duplicate_key_is_an_error(tmp_path: Path) -> None:
     file = write(tmp_path, "mechanism:\n  l1: 1.0\n  l1: 2.0\n")
     with pytest.raises(

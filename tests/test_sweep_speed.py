@@ -102,6 +102,41 @@ def test_quick_expansion_gives_the_full_validations_ids_and_configs(
         assert (spec.run_id, spec.config, spec.error) == _slow(listed, spec)
 
 
+def test_templates_kept_for_the_process_follow_the_base_and_the_path(
+    write_study: Callable[..., Path],
+) -> None:
+    """Studies in one process on two bases that differ in one tracker value, each on its
+    base's own path and on the same path given as a file (which moves the start pose): a
+    template is kept for each base and path, so every run is what the full validation
+    gives it, whatever ran before."""
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    base = (configs / "paper_table1.yaml").read_text()
+    assert "theta_gain: 0.5" in base
+    folder = write_study("name: unused\n", name="unused.yaml").parent
+    (folder / "other.yaml").write_text(base.replace("theta_gain: 0.5", "theta_gain: 0.75"))
+    seen = set()
+    for base_file in ("{configs}/paper_table1.yaml", "other.yaml", "{configs}/paper_table1.yaml"):
+        for paths in ("", "paths: [{configs}/paths/paper.yaml]"):
+            study = load_study(
+                write_study(
+                    f"""
+                    name: kept
+                    base: {base_file}
+                    design: {{{{type: random, samples: 4, seed: 5}}}}
+                    parameters:
+                      tracker.position_error_limit: {{{{low: 3, high: 15}}}}
+                    {paths}
+                    """
+                )
+            )
+            for spec in study.expand():
+                assert (spec.run_id, spec.config, spec.error) == _slow(study, spec)
+                assert spec.config is not None
+                seen.add((spec.config["tracker"]["theta_gain"], str(spec.config["mechanism"])))
+    assert {gain for gain, _ in seen} == {0.5, 0.75}
+    assert len({mechanism for _, mechanism in seen}) == 2  # the base pose, and the path's
+
+
 def test_worker_rows_equal_the_reference_rows_but_for_the_engine(
     write_study: Callable[..., Path],
 ) -> None:

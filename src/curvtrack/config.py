@@ -190,7 +190,41 @@ if getattr(yaml, "__with_libyaml__", False):
 
 
 def _parse_yaml(text: str, where: str) -> object:
-    """Parse one YAML document; errors are :class:`ConfigError` keyed by ``where``."""
+    """Parse one YAML document; errors are :class:`ConfigError` keyed by ``where``.
+
+    A text parsed before in this process is not parsed again: a sweep, a tuning loop or a
+    notebook reads the same base config many times, and parsing it costs several times
+    more than copying its data (each caller gets its own copy, to change at will). A long
+    text (a table of waypoints, say) is parsed each time rather than kept.
+    """
+    if len(text) > _KEPT_TEXT_CHARS:
+        return _parse_text(text, where)
+    return _copy_plain(_parsed_yaml(text, where))
+
+
+#: The longest YAML text whose parse is kept for the process (see :func:`_parse_yaml`).
+_KEPT_TEXT_CHARS = 65536
+
+
+def _copy_plain(data: object) -> object:
+    """A copy of parsed YAML data: its mappings and sequences new, its scalars shared
+    (they cannot change)."""
+    if isinstance(data, dict):
+        return {key: _copy_plain(value) for key, value in data.items()}
+    if isinstance(data, list):
+        return [_copy_plain(value) for value in data]
+    if isinstance(data, set):
+        return set(data)
+    return data
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed_yaml(text: str, where: str) -> object:
+    """:func:`_parse_text`, kept: callers must not change what it returns."""
+    return _parse_text(text, where)
+
+
+def _parse_text(text: str, where: str) -> object:
     if _FastYamlLoader is not None:
         try:
             return yaml.load(text, Loader=_FastYamlLoader)  # a CSafeLoader subclass

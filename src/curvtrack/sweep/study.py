@@ -359,6 +359,10 @@ class QuickRuns:
 
 _TRACKER_PREFIX = "tracker."
 
+#: The templates made in this process, by the JSON of their base and path (see
+#: :meth:`_Template.of`).
+_TEMPLATES: dict[str, _Template | None] = {}
+
 
 def _pick(values: list[Any], chosen: list[int]) -> list[Any]:
     """``values`` at ``chosen`` (increasing indices); the list itself when that is all."""
@@ -395,6 +399,19 @@ class _Template:
 
     @staticmethod
     def of(study: Study, path: Mapping[str, Any]) -> _Template | None:
+        """The template of ``study``'s base on ``path`` (None when the fast path cannot
+        take it), kept for the process by the base and the path: validating the config
+        costs more than the rest of a small sweep's start."""
+        own = path is study.base.get("path")  # the base's own path keeps its pose
+        key = json.dumps([study.base, path, own], sort_keys=True, default=str)
+        if key not in _TEMPLATES:
+            if len(_TEMPLATES) >= 32:
+                _TEMPLATES.pop(next(iter(_TEMPLATES)))
+            _TEMPLATES[key] = _Template._make(study, path)
+        return _TEMPLATES[key]
+
+    @staticmethod
+    def _make(study: Study, path: Mapping[str, Any]) -> _Template | None:
         try:
             resolved = config_from_dict(study.config_for({}, path), origin=study.name).resolved()
         except ConfigError:

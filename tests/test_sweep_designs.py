@@ -202,6 +202,29 @@ def test_rounding_to_12_digits_is_the_text_routes_to_the_bit() -> None:
     assert np.array_equal(np.array(found).view(np.int64), expected.view(np.int64))
 
 
+@pytest.mark.parametrize(
+    "design",
+    [
+        GridDesign(),
+        RandomDesign(samples=50, seed_value=2),
+        QMCDesign(samples=32, seed_value=2),
+        QMCDesign(samples=20, seed_value=2, method="lhs"),
+        ListDesign(runs=({"b": 1.0}, {"a": 2.0, "c": 1})),
+    ],
+    ids=lambda d: type(d).__name__ + getattr(d, "method", ""),
+)
+def test_a_design_that_says_so_gives_every_point_the_parameters_as_keys(design: object) -> None:
+    """The expansion takes a design's word for its points' keys (it does not look at
+    each point): the word must hold."""
+    params = [
+        parse_parameter("c", {"low": 0.5, "high": 1.5, "step": 0.25}),
+        parse_parameter("a", [3, 5]),
+    ]
+    points = design.points(params)  # type: ignore[attr-defined]
+    same = all(tuple(point) == ("c", "a") for point in points)
+    assert design.keys_are_parameters is same  # type: ignore[attr-defined]
+
+
 def test_a_categoricals_column_is_each_points_value() -> None:
     values = ("x", "y", 3, 0.5)
     parameter = Categorical(name="k", values=values)

@@ -16,7 +16,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
@@ -236,6 +236,10 @@ class Design(ABC):
     def seed(self) -> int | None:
         return None
 
+    #: Whether every point has the parameters' names as its keys, in their order (a list
+    #: design's runs set keys of their own).
+    keys_are_parameters: ClassVar[bool] = True
+
 
 @dataclass(frozen=True, kw_only=True)
 class GridDesign(Design):
@@ -298,6 +302,7 @@ class QMCDesign(_SampledDesign):
 @dataclass(frozen=True, kw_only=True)
 class ListDesign(Design):
     runs: tuple[Mapping[str, Value], ...]
+    keys_are_parameters = False
 
     def __post_init__(self) -> None:
         if not self.runs:

@@ -25,6 +25,7 @@ import hashlib
 import itertools
 import json
 import math
+import operator
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -191,10 +192,11 @@ class Study:
         errors = [""] * size
         configs: list[Mapping[str, Any] | None] = [None] * size
         quick: list[QuickRuns] = []
+        keys = tuple(p.name for p in self.parameters) if self.design.keys_are_parameters else None
         for p, ((path_name, path), template) in enumerate(zip(self.paths, templates, strict=True)):
             taken: set[int] = set()
             if template is not None:
-                block = template.resolve_many(path_name, points, p, n_paths)
+                block = template.resolve_many(path_name, points, p, n_paths, keys)
                 if block.rows:
                     quick.append(block)
                     if len(block.rows) == len(points):
@@ -437,18 +439,23 @@ class _Template:
         return values, [type(v) is str and v in kind for v in values]
 
     def resolve_many(
-        self, path_name: str, points: list[dict[str, Value]], column: int, n_paths: int
+        self,
+        path_name: str,
+        points: list[dict[str, Value]],
+        column: int,
+        n_paths: int,
+        point_keys: tuple[str, ...] | None = None,
     ) -> QuickRuns:
         """The block of ``points`` that this template takes (the others are left to the
-        full validation); run ``i`` of the points is run ``i * n_paths + column``."""
+        full validation); run ``i`` of the points is run ``i * n_paths + column``.
+        ``point_keys``: every point's keys, when the design gives them all the same."""
         from curvtrack.settings import valid_settings
 
-        names = list(map(tuple, points))
         groups: dict[tuple[str, ...], list[int]] = {}
-        if names and names.count(names[0]) == len(names):  # a sampled design, as a rule
-            groups[names[0]] = list(range(len(names)))
+        if point_keys is not None:
+            groups[point_keys] = list(range(len(points)))
         else:
-            for i, point in enumerate(names):
+            for i, point in enumerate(map(tuple, points)):
                 groups.setdefault(point, []).append(i)
         rows: list[int] = []
         tracker: dict[str, list[Any]] = {key: [] for key in self.kinds}
@@ -459,8 +466,10 @@ class _Template:
                 continue
             ok: list[bool] | None = None  # None: every member's values can be taken
             varied: dict[str, list[Any]] = {}
+            every = len(members) == len(points)
             for key, name in zip(keys, dotted, strict=True):
-                values, good = self._canonical(key, [points[i][name] for i in members])
+                taken = points if every else [points[i] for i in members]
+                values, good = self._canonical(key, list(map(operator.itemgetter(name), taken)))
                 varied[key] = values
                 if good is not None:
                     ok = good if ok is None else [a and b for a, b in zip(ok, good, strict=True)]

@@ -119,13 +119,15 @@ def test_a_file_read_again_is_its_text_now_and_each_read_its_own_data(tmp_path: 
     holds now, a malformed one fails each time, and each caller's data is its own."""
     from curvtrack.config import _read_yaml_file
 
-    file = write(tmp_path, "a: {b: [1, 2.5, x]}\nc: !!set {p, q}\n")
+    file = write(tmp_path, "a: {b: [1, 2.5, x]}\nc: !!set {p, q}\nd: !!omap [{k: [1]}]\n")
     first, _, _ = _read_yaml_file(file)
     second, _, _ = _read_yaml_file(file)
-    assert first == second == {"a": {"b": [1, 2.5, "x"]}, "c": {"p", "q"}}
+    expected = {"a": {"b": [1, 2.5, "x"]}, "c": {"p", "q"}, "d": [("k", [1])]}
+    assert first == second == expected
     first["a"]["b"].append(3)  # type: ignore[index]
     first["c"].add("r")  # type: ignore[index]
-    assert _read_yaml_file(file)[0] == second == {"a": {"b": [1, 2.5, "x"]}, "c": {"p", "q"}}
+    first["d"][0][1].append(2)  # type: ignore[index]
+    assert _read_yaml_file(file)[0] == second == expected
     write(tmp_path, "a: {b: [7]}\n")
     assert _read_yaml_file(file)[0] == {"a": {"b": [7]}}
     write(tmp_path, "a: [1\n")

@@ -213,6 +213,8 @@ def _copy_plain(data: object) -> object:
         return {key: _copy_plain(value) for key, value in data.items()}
     if isinstance(data, list):
         return [_copy_plain(value) for value in data]
+    if isinstance(data, tuple):  # an ordered map's pairs
+        return tuple(_copy_plain(value) for value in data)
     if isinstance(data, set):
         return set(data)
     return data

@@ -643,6 +643,46 @@ def test_the_fast_lanes_rows_of_many_chunks_and_paths_are_the_reference_engines(
     )
 
 
+@pytest.mark.parametrize(("paths", "straight"), [("", True), ("paper, sine", False)])
+def test_a_new_studys_table_of_held_rows_is_the_table_of_its_stored_rows(
+    tmp_path: Path,
+    write_study: Callable[..., Path],
+    monkeypatch: pytest.MonkeyPatch,
+    paths: str,
+    straight: bool,
+) -> None:
+    """A new study's rows, all held in design order (one path), go straight into the
+    table; on two paths they are held a path at a time and are put in order as stored rows
+    are. Either way the table and its files are those made the general way, from the
+    stored rows (``materialize``), as when the rows are not all held."""
+    import pyarrow.parquet as pq
+
+    made = []
+    real = engine_module.table_of_held
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        made.append(real(*args, **kwargs))
+        return made[-1]
+
+    study = _random_study(write_study, "held", 300, "theta_gain: {{low: 0.2, high: 0.9}}", paths)
+    monkeypatch.setattr(engine_module, "table_of_held", lambda *args: None)
+    general = run_study(study, workers=2, out=tmp_path / "general", progress=False).results
+    monkeypatch.setattr(engine_module, "table_of_held", spy)
+    table = run_study(study, workers=2, out=tmp_path / "held", progress=False).results
+    assert len(made) == 1
+    assert (made[0] is not None) is straight
+    timing = ["wall_time_s"]
+    assert table.drop_columns(timing).equals(general.drop_columns(timing))
+    assert table.schema == general.schema
+    files = [pq.read_table(tmp_path / out / "results.parquet") for out in ("held", "general")]
+    assert files[0].drop_columns(timing).equals(files[1].drop_columns(timing))
+    assert files[0].schema.metadata == files[1].schema.metadata
+    csv = [(tmp_path / out / "results.csv").read_text().splitlines() for out in ("held", "general")]
+    assert csv[0][0] == csv[1][0]  # the header
+    assert len(csv[0]) == len(csv[1]) == table.num_rows + 1
+    assert set(table["status"].to_pylist()) == {"ok"}
+
+
 def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -178,7 +178,6 @@ def materialize(
     import pyarrow.compute as pc
 
     columns = dict(design_columns(study, expansion) if design is None else design)
-    config = columns.pop("config")
     n = len(expansion.run_ids)
     found: dict[str, Any] = {}
     if stored is not None and stored.num_rows:
@@ -193,10 +192,36 @@ def materialize(
         )
         if not in_order:
             stored = stored.take(index)
-        for name in stored.column_names:
-            if name != "run_id":
-                found[name] = stored[name]
-                columns.pop(name, None)  # a stored value wins over the spec's
+        found = {name: stored[name] for name in stored.column_names if name != "run_id"}
+    return _assemble(study, expansion, columns, found)
+
+
+def table_of_held(
+    study: Study, expansion: Expansion, held: Mapping[str, Any], design: dict[str, Any]
+) -> Any:
+    """:func:`materialize` of a new study whose rows are all held, one a run in design
+    order (``held``: :meth:`ResultsStore.held_columns`; None when they are not): the
+    columns go straight into the table, with no table of stored rows to align first."""
+    import pyarrow as pa
+
+    if held["run_id"] != expansion.run_ids:
+        return None
+    found = {name: pa.array(values) for name, values in held.items() if name != "run_id"}
+    return _assemble(study, expansion, dict(design), found)
+
+
+def _assemble(
+    study: Study, expansion: Expansion, columns: dict[str, Any], found: dict[str, Any]
+) -> Any:
+    """The table of the design's ``columns`` and the stored values ``found`` (a column a
+    stored key, a row a run in design order, null where a run is not stored)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    config = columns.pop("config")
+    n = len(expansion.run_ids)
+    for name in found:
+        columns.pop(name, None)  # a stored value wins over the spec's
     status = found.get("status")
     pending = pa.array(np.ones(n, bool)) if status is None else pc.is_null(status)
     if status is None or pc.any(pending).as_py():
@@ -212,7 +237,7 @@ def materialize(
             values = pa.nulls(n, kind)
         elif values.type != kind:
             values = values.cast(kind)
-        found[name] = pc.fill_null(values, "") if name in _TEXT else values
+        found[name] = pc.fill_null(values, "") if name in _TEXT and values.null_count else values
     ordered = [
         "run_id",
         "path",
@@ -432,11 +457,19 @@ def run_study(
             if len(expansion.run_ids) != total:
                 expansion = study.expand_columns()
         try:
-            stored = store.load_table()
-            arrow = materialize(study, expansion, stored, design)
+            # A new study's rows all held, in design order: straight into the table.
+            held = None if design is None or done else store.held_columns()
+            arrow = None
+            if held is not None and design is not None:
+                arrow = table_of_held(study, expansion, held, design)
+                names = list(held)
+            if arrow is None:
+                stored = store.load_table()
+                arrow = materialize(study, expansion, stored, design)
+                names = [] if stored is None else stored.column_names
             skipped = len(expansion.run_ids) - len(seen)
             # The table's columns of stored values (a config comes from the design).
-            kept = [] if stored is None else [c for c in stored.column_names if c != "config"]
+            kept = [c for c in names if c != "config"]
             manifest = functools.partial(
                 _manifest, study, started, arrow, computed, skipped, workers, batch_size
             )

@@ -57,7 +57,8 @@ class ResultsStore:
         self.parts.mkdir(parents=True, exist_ok=True)
         # The parts this store wrote, as tables: loading them again reads no file.
         self._written: dict[Path, Any] = {}
-        # Rows stored in memory only, until results.parquet holds them (see :meth:`hold`).
+        # Rows stored in memory only, until results.parquet holds them (see :meth:`hold`):
+        # columns as given, or Arrow tables once read.
         self._held: list[Any] = []
         self.rows_written = 0
 
@@ -112,22 +113,46 @@ class ResultsStore:
     def hold(self, columns: Mapping[str, Any]) -> None:
         """Store a sweep's last batch of rows in memory only: the sweep's table, written
         next, keeps them (:meth:`write_table`), and a part would cost as much again. If the
-        table is not written, :meth:`write_held` writes them as a part."""
+        table is not written, :meth:`write_held` writes them as a part. They stay columns
+        until read (:meth:`held_columns` gives them as they are)."""
+        self._held.append(dict(columns))
+        self.rows_written += len(next(iter(columns.values()), ()))
+
+    def held_columns(self) -> dict[str, Any] | None:
+        """The rows held, as the columns given to :meth:`hold`, when they are all this
+        store has (no part, no earlier ``results.parquet``, one batch held); else None."""
+        if len(self._held) != 1 or not isinstance(self._held[0], dict):
+            return None
+        if self.part_files() or (self.out / "results.parquet").exists():
+            return None
+        held: dict[str, Any] = self._held[0]
+        return held
+
+    def _held_tables(self) -> list[Any]:
+        """The rows held, as Arrow tables (made once; a batch whose columns mix types is
+        written as a part instead, as :meth:`append_columns` writes it)."""
         import pyarrow as pa
 
-        try:
-            self._held.append(pa.table(columns))
-        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: the pandas part
-            self.append_columns(columns)
-            return
-        self.rows_written += len(next(iter(columns.values()), ()))
+        tables = []
+        for batch in self._held:
+            if isinstance(batch, dict):
+                try:
+                    batch = pa.table(batch)
+                except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: a pandas part
+                    self.rows_written -= len(next(iter(batch.values()), ()))
+                    self.append_columns(batch)
+                    continue
+            tables.append(batch)
+        self._held[:] = tables
+        return tables
 
     def write_held(self) -> None:
         """Write the rows :meth:`hold` keeps as a part (none once the table holds them)."""
         import pyarrow as pa
 
-        if self._held:
-            table = pa.concat_tables(self._held, promote_options="permissive")
+        tables = self._held_tables()
+        if tables:
+            table = pa.concat_tables(tables, promote_options="permissive")
             self._held.clear()
             self._write_part(table)  # its rows were counted when held
 
@@ -155,7 +180,7 @@ class ResultsStore:
         # Oldest first: the table's rows, the parts (by time), the rows held.
         tables = [t for t in (self._consolidated(wanted),) if t is not None]
         tables += [read(f) for f in self.part_files()]
-        tables += [t if wanted is None else t.select(wanted) for t in self._held]
+        tables += [t if wanted is None else t.select(wanted) for t in self._held_tables()]
         if not tables:
             return None
         try:

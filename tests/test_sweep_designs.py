@@ -225,6 +225,18 @@ def test_a_design_that_says_so_gives_every_point_the_parameters_as_keys(design: 
     assert design.keys_are_parameters is same  # type: ignore[attr-defined]
 
 
+@pytest.mark.parametrize("count", [1, 2, 3, 4, 6])
+def test_points_from_columns_are_each_rows_mapping_in_the_names_order(count: int) -> None:
+    from curvtrack.sweep.designs import _points_of
+
+    names = [f"tracker.k{j}" for j in range(count)]
+    columns: list[list[object]] = [[j * 10 + i for i in range(7)] for j in range(count)]
+    points = _points_of(names, columns)  # type: ignore[arg-type]
+    expected = [dict(zip(names, row, strict=True)) for row in zip(*columns, strict=True)]
+    assert points == expected
+    assert all(list(point) == names for point in points)
+
+
 def test_a_categoricals_column_is_each_points_value() -> None:
     values = ("x", "y", 3, 0.5)
     parameter = Categorical(name="k", values=values)

@@ -567,6 +567,22 @@ def test_rows_held_for_the_table_are_kept_by_results_parquet_or_else_by_a_part(
     assert ResultsStore(torn).load()["run_id"].tolist() == ["e"]  # the parts still count
 
 
+def test_rows_held_as_columns_are_given_as_they_are_until_read(tmp_path: Path) -> None:
+    """Rows held are the columns given (``held_columns``) while they are all the store
+    has; once read, or beside a part, they are not."""
+    store = ResultsStore(tmp_path)
+    columns = {"run_id": ["a", "b"], "status": ["ok", "ok"], "steps": [1, 2]}
+    store.hold(columns)
+    assert store.held_columns() == columns
+    assert store.load()["steps"].tolist() == [1, 2]
+    assert store.held_columns() is None  # an Arrow table now
+    other = ResultsStore(tmp_path / "other")
+    other.append_columns({"run_id": ["c"], "status": ["ok"], "steps": [3]})
+    other.hold(columns)
+    assert other.held_columns() is None  # a part is stored too
+    assert other.load()["run_id"].tolist() == ["c", "a", "b"]
+
+
 def test_a_parameter_of_values_of_several_types_is_stored_as_text(
     tmp_path: Path, write_study: Callable[..., Path]
 ) -> None:

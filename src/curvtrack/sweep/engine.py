@@ -457,12 +457,13 @@ def run_study(
             if len(expansion.run_ids) != total:
                 expansion = study.expand_columns()
         try:
-            # A new study's rows all held, in design order: straight into the table.
-            held = None if design is None or done else store.held_columns()
             arrow = None
-            if held is not None and design is not None:
-                arrow = table_of_held(study, expansion, held, design)
-                names = list(held)
+            if design is not None and not done:
+                # A new study's rows all held, in design order: straight into the table.
+                held = store.held_columns()
+                if held is not None:
+                    arrow = table_of_held(study, expansion, held, design)
+                    names = list(held)
             if arrow is None:
                 stored = store.load_table()
                 arrow = materialize(study, expansion, stored, design)

@@ -129,30 +129,18 @@ class ResultsStore:
         return held
 
     def _held_tables(self) -> list[Any]:
-        """The rows held, as Arrow tables (made once; a batch whose columns mix types is
-        written as a part instead, as :meth:`append_columns` writes it)."""
+        """The rows held, as Arrow tables (each made once, when first read)."""
         import pyarrow as pa
 
-        tables = []
-        for batch in self._held:
-            if isinstance(batch, dict):
-                try:
-                    batch = pa.table(batch)
-                except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: a pandas part
-                    self.rows_written -= len(next(iter(batch.values()), ()))
-                    self.append_columns(batch)
-                    continue
-            tables.append(batch)
-        self._held[:] = tables
-        return tables
+        self._held[:] = [pa.table(b) if isinstance(b, dict) else b for b in self._held]
+        return self._held
 
     def write_held(self) -> None:
         """Write the rows :meth:`hold` keeps as a part (none once the table holds them)."""
         import pyarrow as pa
 
-        tables = self._held_tables()
-        if tables:
-            table = pa.concat_tables(tables, promote_options="permissive")
+        if self._held:
+            table = pa.concat_tables(self._held_tables(), promote_options="permissive")
             self._held.clear()
             self._write_part(table)  # its rows were counted when held
 

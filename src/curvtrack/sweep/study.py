@@ -466,9 +466,8 @@ class _Template:
                 continue
             ok: list[bool] | None = None  # None: every member's values can be taken
             varied: dict[str, list[Any]] = {}
-            every = len(members) == len(points)
+            taken = points if len(members) == len(points) else [points[i] for i in members]
             for key, name in zip(keys, dotted, strict=True):
-                taken = points if every else [points[i] for i in members]
                 values, good = self._canonical(key, list(map(operator.itemgetter(name), taken)))
                 varied[key] = values
                 if good is not None:

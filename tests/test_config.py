@@ -402,6 +402,26 @@ def test_waypoints_points_or_file() -> None:
     )
 
 
+def test_a_path_read_from_a_file_is_built_again_once_the_file_changes(tmp_path: Path) -> None:
+    """Equal path sections share one path object while the file they read is the same;
+    once it changes on disk (size or time), the path is built from its new rows."""
+    from curvtrack.config import build_path
+
+    csv = tmp_path / "points.csv"
+    csv.write_text("x,y\n700,0\n600,300\n400,500\n")
+    config = path_config_from_dict({"type": "waypoints", "file": str(csv)})
+    first = build_path(config)
+    assert build_path(config) is first
+    assert first.point(first.length) == pytest.approx((400.0, 500.0), abs=5.0)
+    stamp = csv.stat().st_mtime_ns
+    csv.write_text("x,y\n700,0\n600,300\n450,550\n")
+    os.utime(csv, ns=(stamp + 10**9, stamp + 10**9))
+    second = build_path(config)
+    assert second is not first
+    assert second.point(second.length) == pytest.approx((450.0, 550.0), abs=5.0)
+    assert build_path(config) is second
+
+
 def test_missing_csv(tmp_path: Path) -> None:
     text = yaml.safe_dump(with_path({"type": "waypoints", "file": "data/nope.csv"}))
     file = write(tmp_path, text)

@@ -699,6 +699,51 @@ def test_a_new_studys_table_of_held_rows_is_the_table_of_its_stored_rows(
     assert set(table["status"].to_pylist()) == {"ok"}
 
 
+def test_a_waypoints_file_changed_between_sweeps_is_read_again(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
+    """The fast lane keeps each path it builds for the process; a path read from a file
+    that has changed on disk since is built again: the second sweep gives what the
+    reference engine gives on the new file, not the first sweep's rows."""
+    import math
+
+    def write_points(amplitude: float) -> None:
+        rows = ["x,y"]
+        for j in range(30):
+            x = 100.0 + 600.0 * j / 29
+            y = 500.0 + amplitude * math.sin(2 * math.pi * (x - 100) / 600)
+            rows.append(f"{x:.3f},{y:.3f}")
+        points.write_text("\n".join(rows) + "\n")
+
+    points = tmp_path / "points.csv"
+    write_points(100.0)
+    (tmp_path / "wave.yaml").write_text("type: waypoints\nname: wave\nfile: points.csv\n")
+    study = load_study(
+        write_study(
+            """
+            name: wave
+            base: {configs}/paper_table1.yaml
+            design: {{type: random, samples: 12, seed: 2}}
+            parameters:
+              tracker.theta_gain: {{low: 0.2, high: 0.9}}
+            paths: [wave.yaml]
+            """
+        )
+    )
+    first = run_study(study, workers=1, out=tmp_path / "a", progress=False).table
+    stamp = points.stat().st_mtime_ns
+    write_points(60.0)
+    os.utime(points, ns=(stamp + 10**9, stamp + 10**9))  # a later time, whatever the clock
+    second = run_study(study, workers=1, out=tmp_path / "b", progress=False).table
+    reference = run_study(
+        study, workers=1, out=tmp_path / "c", progress=False, engine="reference"
+    ).table
+    assert (second["engine"] == "fast").all()
+    metrics = ["steps", "corrections", "max_position_error", "traversed_length"]
+    assert not first[metrics].equals(second[metrics])
+    pd.testing.assert_frame_equal(second[metrics], reference[metrics], rtol=0, atol=1e-9)
+
+
 def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     tmp_path: Path, write_study: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -35,6 +35,7 @@ import functools
 import importlib
 import json
 import math
+import os
 import re
 import typing
 from collections.abc import Hashable, Mapping, Sequence
@@ -784,14 +785,28 @@ def build_path(config: PathConfig) -> DesiredPath:
     arc-length table, and a study runs thousands of settings on the same few paths.
     """
     try:
-        return _shared_path(config)
+        return _shared_path(config, file_stamp(getattr(config, "file", None)))
     except _KeyedError as exc:
         raise _keyed("path", exc) from None
 
 
 @functools.lru_cache(maxsize=64)
-def _shared_path(config: PathConfig) -> DesiredPath:
+def _shared_path(config: PathConfig, stamp: str) -> DesiredPath:
+    """The path of ``config``, shared while ``stamp`` (the file it reads, if any, as
+    :func:`file_stamp` gives it) is the same: a file changed on disk is read again."""
     return config._build()
+
+
+def file_stamp(file: str | Path | None) -> str:
+    """The size and time of change of ``file``, as text ("" for no file): a path built
+    from a file is kept only as long as these stay the same."""
+    if not file:
+        return ""
+    try:
+        info = os.stat(file)
+    except OSError:
+        return "missing"
+    return f"{info.st_size}:{info.st_mtime_ns}"
 
 
 def build_run(config: TrackConfig) -> RunSetup:

@@ -14,7 +14,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from curvtrack.config import config_from_dict, config_text, run_track
+from curvtrack.config import config_from_dict, config_text, file_stamp, run_track
 
 __all__ = [
     "ENGINES",
@@ -158,9 +158,13 @@ def _run_fast(
 
 def cached_fast_setup(config: Mapping[str, Any], key: str | None = None) -> tuple[Any, ...] | None:
     """:func:`fast_setup`, kept for this process by ``key``: the JSON of the config's
-    mechanism and path (made here when not given), which are all the setup depends on."""
+    mechanism and path (made here when not given), which are all the setup depends on,
+    and for a path read from a file, the file's size and time of change (a file changed
+    on disk is read again)."""
     if key is None:
         key = json.dumps([config.get("mechanism"), config.get("path")], sort_keys=True)
+    path = config.get("path")
+    key += "|" + file_stamp(path.get("file") if isinstance(path, Mapping) else None)
     if key not in _SETUPS:
         if len(_SETUPS) >= _MAX_SETUPS:
             _SETUPS.pop(next(iter(_SETUPS)))

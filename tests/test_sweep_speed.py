@@ -27,7 +27,8 @@ TIMING = ["wall_time_s"]
 def _random_study(
     write_study: Callable[..., Path], name: str, samples: int, parameter: str, paths: str = ""
 ) -> Study:
-    """A random study of one tracker parameter, on the base path or the named paths."""
+    """A random study of one tracker parameter, on the base path or the named paths (a
+    name is one of ``configs/paths``, a file ending in ``.yaml`` is beside the study)."""
     lines = [
         f"name: {name}",
         "base: {configs}/paper_table1.yaml",
@@ -35,7 +36,10 @@ def _random_study(
         f"parameters: {{{{tracker.{parameter}}}}}",
     ]
     if paths:
-        files = ", ".join(f"{{configs}}/paths/{p.strip()}.yaml" for p in paths.split(","))
+        names = [p.strip() for p in paths.split(",")]
+        files = ", ".join(
+            p if p.endswith(".yaml") else f"{{configs}}/paths/{p}.yaml" for p in names
+        )
         lines.append(f"paths: [{files}]")
     return load_study(write_study("\n".join(lines) + "\n"))
 
@@ -718,17 +722,8 @@ def test_a_waypoints_file_changed_between_sweeps_is_read_again(
     points = tmp_path / "points.csv"
     write_points(100.0)
     (tmp_path / "wave.yaml").write_text("type: waypoints\nname: wave\nfile: points.csv\n")
-    study = load_study(
-        write_study(
-            """
-            name: wave
-            base: {configs}/paper_table1.yaml
-            design: {{type: random, samples: 12, seed: 2}}
-            parameters:
-              tracker.theta_gain: {{low: 0.2, high: 0.9}}
-            paths: [wave.yaml]
-            """
-        )
+    study = _random_study(
+        write_study, "wave", 12, "theta_gain: {{low: 0.2, high: 0.9}}", "wave.yaml"
     )
     first = run_study(study, workers=1, out=tmp_path / "a", progress=False).table
     stamp = points.stat().st_mtime_ns

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import random
+import sys
 
 import numpy as np
 import pytest
@@ -110,6 +111,22 @@ def test_the_kernels_hypot_is_pythons() -> None:
     ys = rng.normal(size=4000) * rng.choice([*scales, 0.0], 4000)
     for x, y in zip(xs.tolist(), ys.tolist(), strict=True):
         assert _kernel.hypot(x, y) == math.hypot(x, y), (x, y)
+
+
+def test_the_kernels_hypot_is_pythons_at_the_edges_of_its_fast_path() -> None:
+    """The exponents where the kernel's scale changes hands (the smallest normal, the two
+    largest), each with neighbours, zeros, subnormals, infinities and NaN beside them."""
+    from curvtrack import _kernel
+
+    edges = [2.0**-1022, 2.0**-1021, 2.0**1021, 2.0**1022, 2.0**1023, sys.float_info.max]
+    values = [0.0, 5e-324, 1e-310, 1.0, math.inf, math.nan]
+    for edge in edges:
+        values += [edge, math.nextafter(edge, 0.0), math.nextafter(edge, math.inf), 1.5 * edge]
+    values += [-v for v in values]
+    for x in values:
+        for y in values:
+            got, want = _kernel.hypot(x, y), math.hypot(x, y)
+            assert got == want or (math.isnan(got) and math.isnan(want)), (x, y, got, want)
 
 
 def test_unsupported_mechanisms_and_paths_are_left_to_the_reference() -> None:

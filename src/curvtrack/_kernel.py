@@ -18,9 +18,13 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
+from typing import cast
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from curvtrack.paths.base import _GL5
 
@@ -88,6 +92,83 @@ _jit_borrowed = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  #
 # -- numerics as CPython has them ------------------------------------------------------------
 
 
+# Three LLVM operations numba does not spell, as intrinsics, cast to what they compute
+# (numba's annotations describe the typing function).
+
+
+def _fma_typing(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+    """``a * b + c`` rounded once (LLVM's ``fma``; Python has ``math.fma`` from 3.13)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+def _bits_typing(typingctx, x):  # type: ignore[no-untyped-def]
+    """The bits of a float as an integer."""
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.int64(types.float64), codegen
+
+
+def _float_typing(typingctx, i):  # type: ignore[no-untyped-def]
+    """The float of the bits ``i``."""
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
+_fma = cast("Callable[[float, float, float], float]", intrinsic(_fma_typing))
+_bits = cast("Callable[[float], int]", intrinsic(_bits_typing))
+_float = cast("Callable[[int], float]", intrinsic(_float_typing))
+
+
+@_inline
+def hypot(a: float, b: float) -> float:
+    """CPython's ``math.hypot`` for two arguments, bit for bit: :func:`_hypot_scaled` with
+    the scale read off the larger value's exponent bits and the exact products by ``fma``
+    (the same bits as ``frexp``, ``ldexp`` and Dekker's products, in 16 ns, not 42: the
+    loop takes five a step). Zeros, subnormals, infinities, NaN and the two largest
+    exponents take :func:`_hypot_scaled` itself."""
+    x = abs(a)
+    y = abs(b)
+    mx = y if y > x else x
+    biased = _bits(mx) >> 52  # frexp's exponent is biased - 1022
+    if not 1 <= biased <= 2044:  # (a NaN beside a finite value gives NaN here too)
+        return _hypot_scaled(a, b)
+    scale = _float((2045 - biased) << 52)  # ldexp(1.0, -e)
+    v = x * scale
+    hi = v * v
+    csum, f1, f2 = _add_exact(1.0, 0.0, 0.0, hi, _fma(v, v, -hi))
+    v = y * scale
+    hi = v * v
+    csum, f1, f2 = _add_exact(csum, f1, f2, hi, _fma(v, v, -hi))
+    h = math.sqrt(csum - 1.0 + (f1 + f2))
+    hi = -h * h
+    csum, f1, f2 = _add_exact(csum, f1, f2, hi, _fma(-h, h, -hi))
+    h += (csum - 1.0 + (f1 + f2)) / (2.0 * h)
+    # h / scale: the same rounding of the same exact quotient, since 1 / scale is exact.
+    return h * _float((biased + 1) << 52)
+
+
+@_inline
+def _add_exact(
+    csum: float, f1: float, f2: float, hi: float, lo: float
+) -> tuple[float, float, float]:
+    """One term ``hi + lo`` (a square, exactly) into ``vector_norm``'s sum: ``csum`` the
+    sum's leading part, ``f1`` and ``f2`` the products' and the sums' rounding errors."""
+    s = csum + hi
+    return s, f1 + lo, f2 + ((csum - s) + hi)
+
+
 @_inline
 def _two_prod(a: float, b: float) -> tuple[float, float]:
     """``a * b`` and its exact rounding error (Dekker)."""
@@ -102,8 +183,8 @@ def _two_prod(a: float, b: float) -> tuple[float, float]:
 
 
 @_inline
-def hypot(a: float, b: float) -> float:
-    """CPython's ``math.hypot`` for two arguments, bit for bit."""
+def _hypot_scaled(a: float, b: float) -> float:
+    """CPython's ``math.hypot`` for two arguments, bit for bit, as CPython computes it."""
     x = abs(a)
     y = abs(b)
     if math.isinf(x) or math.isinf(y):
@@ -120,29 +201,14 @@ def hypot(a: float, b: float) -> float:
         x, y = x / tiny, y / tiny
         _, e = math.frexp(y if y > x else x)
     scale = math.ldexp(1.0, -e)
-    csum = 1.0
-    f1 = 0.0
-    f2 = 0.0
-    v = x * scale
-    hi, lo = _two_prod(v, v)
-    s = csum + hi
-    f2 += (csum - s) + hi
-    csum = s
-    f1 += lo
-    v = y * scale
-    hi, lo = _two_prod(v, v)
-    s = csum + hi
-    f2 += (csum - s) + hi
-    csum = s
-    f1 += lo
+    hi, lo = _two_prod(x * scale, x * scale)
+    csum, f1, f2 = _add_exact(1.0, 0.0, 0.0, hi, lo)
+    hi, lo = _two_prod(y * scale, y * scale)
+    csum, f1, f2 = _add_exact(csum, f1, f2, hi, lo)
     h = math.sqrt(csum - 1.0 + (f1 + f2))
     hi, lo = _two_prod(-h, h)
-    s = csum + hi
-    f2 += (csum - s) + hi
-    csum = s
-    f1 += lo
-    r = csum - 1.0 + (f1 + f2)
-    h += r / (2.0 * h)
+    csum, f1, f2 = _add_exact(csum, f1, f2, hi, lo)
+    h += (csum - 1.0 + (f1 + f2)) / (2.0 * h)
     return tiny * (h / scale)
 
 
@@ -275,7 +341,13 @@ def at(P, u):  # type: ignore[no-untyped-def]
     if kind == LINE:
         x, y = point(P, u)
         return (u, x, y, fp[F_A + 2], fp[F_A + 3], 0.0, 0.0)
-    x, y, dx, dy, ddx, ddy, d3x, d3y = derivatives(P, u)
+    return _frame(u, derivatives(P, u))
+
+
+@_inline
+def _frame(u, d):  # type: ignore[no-untyped-def]
+    """:func:`at` of a path that has :func:`derivatives` ``d`` at ``u``."""
+    x, y, dx, dy, ddx, ddy, d3x, d3y = d
     v2 = dx * dx + dy * dy
     v = math.sqrt(v2)
     cross = dx * ddy - dy * ddx
@@ -443,15 +515,19 @@ def closest_global(P, x, y):  # type: ignore[no-untyped-def]
 
 
 @_jit_borrowed
-def _newton_if_convex(P, x, y, hint, lo, hi):  # type: ignore[no-untyped-def]
+def _newton_if_convex(P, x, y, hint, lo, hi, d):  # type: ignore[no-untyped-def]
     """``DesiredPath._newton_if_convex``: Newton alone where the distance is convex, else
-    NaN."""
+    NaN. ``d``: :func:`derivatives` at ``hint``, which the caller has made (the point at
+    the hint, and Newton's first step, are the same bits)."""
     tk, tc, kb = P[6], P[9], P[10]
     last = len(tk) - 2
     k_lo = min(_bisect_right(tk, lo) - 1, last)
-    k_hi = min(_bisect_right(tk, hi) - 1, last)
-    px, py = point(P, hint)
-    ex, ey = px - x, py - y
+    # ``min(bisect_right(tk, hi) - 1, last)``: the window spans a table segment or two, so
+    # a walk from ``k_lo`` (where ``tk[k_lo] <= lo <= hi``) is shorter than a bisection.
+    k_hi = k_lo
+    while k_hi < last and tk[k_hi + 1] <= hi:
+        k_hi += 1
+    ex, ey = d[0] - x, d[1] - y
     reach = math.sqrt(ex * ex + ey * ey) + (tc[k_hi + 1] - tc[k_lo])
     kappa = kb[k_lo]
     for k in range(k_lo + 1, k_hi + 1):
@@ -461,8 +537,8 @@ def _newton_if_convex(P, x, y, hint, lo, hi):  # type: ignore[no-untyped-def]
         return math.nan
     u = hint
     edge_tol = 1e-9 * (hi - lo)
-    for _ in range(NEWTON_ITERATIONS):
-        px, py, dx, dy, ddx, ddy, _a, _b = derivatives(P, u)
+    for i in range(NEWTON_ITERATIONS):
+        px, py, dx, dy, ddx, ddy, _a, _b = d if i == 0 else derivatives(P, u)
         ex, ey = px - x, py - y
         gp = dx * dx + dy * dy + ex * ddx + ey * ddy
         if not gp > 0.0:
@@ -494,10 +570,11 @@ def _closest_near_direct(P, x, y, u_hint, window):  # type: ignore[no-untyped-de
         u = fp[F_A + 4] * (math.atan2(ey, ex) - fp[F_A + 3])
         u += two_pi * round((hint - u) / two_pi)
         return _min(_max(u, u_start), u_end)
-    du = _max(window, 1e-6) / speed(P, hint)
+    d = derivatives(P, hint)  # for the speed there (:func:`speed`) and for Newton
+    du = _max(window, 1e-6) / hypot(d[2], d[3])
     lo = _max(u_start, hint - du)
     hi = _min(u_end, hint + du)
-    return _newton_if_convex(P, x, y, hint, lo, hi)
+    return _newton_if_convex(P, x, y, hint, lo, hi, d)
 
 
 @_jit
@@ -540,9 +617,14 @@ def _at(P, u):  # type: ignore[no-untyped-def]
 
 
 @_jit_borrowed
-def _speed(P, u):  # type: ignore[no-untyped-def]
-    """:func:`speed` without reference counting, for the loop."""
-    return speed(P, u)
+def _at_speed(P, u):  # type: ignore[no-untyped-def]
+    """:func:`at` and :func:`speed` at ``u`` without reference counting, for the loop: the
+    loop needs the speed where it has the point, and both come of one evaluation of the
+    derivatives (the same bits as apart)."""
+    if P[0] == CIRCLE or P[0] == LINE:
+        return at(P, u), speed(P, u)
+    d = derivatives(P, u)
+    return _frame(u, d), hypot(d[2], d[3])
 
 
 # -- the RR arm and its speed ratios ----------------------------------------------------------
@@ -659,10 +741,21 @@ def _abs_or_inf(value: float) -> float:
 
 
 @_jit
-def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
-    """One run of ``tracker.track``: its summary figures into ``out``; the per-step
-    position error, tangential error, correction flag and driving variable into ``trace``
-    when it has rows for them."""
+def start_of(P, l1, l2, lam, mu):  # type: ignore[no-untyped-def]
+    """Where a run from ``(lam, mu)`` starts: C, its closest point's parameter (by the
+    global search), that point (:func:`at`), the path's speed there and the position
+    error."""
+    cx, cy = _position(l1, l2, lam, mu)
+    u = closest_global(P, cx, cy)
+    e, spd = _at_speed(P, u)
+    return cx, cy, u, e, spd, hypot(cx - e[1], cy - e[2])
+
+
+@_jit
+def track_one(P, l1, l2, st, out, trace, start):  # type: ignore[no-untyped-def]
+    """One run of ``tracker.track`` from ``start`` (:func:`start_of` its initial pose): its
+    summary figures into ``out``; the per-step position error, tangential error, correction
+    flag and driving variable into ``trace`` when it has rows for them."""
     fp = P[1]
     u_start, u_end = fp[F_U_START], fp[F_U_END]
     limit_e = st[S_LIMIT_E]
@@ -678,10 +771,7 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
     record = trace.shape[0]
 
     lam, mu = st[S_LAM0], st[S_MU0]
-    cx, cy = _position(l1, l2, lam, mu)
-    u = closest_global(P, cx, cy)
-    e = _at(P, u)
-    err = hypot(cx - e[1], cy - e[2])
+    cx, cy, u, e, spd, err = start
     if err > limit_e:
         out[R_STATUS] = INITIAL_POSE
         return
@@ -777,7 +867,7 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
 
         kappa, rate = e[5], e[6]
         if lookahead > 0.0:
-            ahead = _at(P, _min(u_end, u + lookahead / _speed(P, u)))
+            ahead = _at(P, _min(u_end, u + lookahead / spd))
             kappa = _max(abs(kappa), abs(ahead[5]))
             rate = _max(abs(rate), abs(ahead[6]))
         coarse = abs(kappa) <= st[S_CURVATURE] and (not use_rate or abs(rate) <= st[S_RATE])
@@ -799,13 +889,13 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
 
         mx, my = cx - prev_x, cy - prev_y
         moved = hypot(mx, my)
-        ahead_u = u + (mx * e[3] + my * e[4]) / _speed(P, u)
+        ahead_u = u + (mx * e[3] + my * e[4]) / spd
         hint = _min(_max(ahead_u, u_start), u_end)
         window = 0.25 * (moved + err) + 1.0
         u = _closest_near_direct(P, cx, cy, hint, window)
         if u != u:  # NaN: the sampled search (a call of its own keeps the loop lean)
             u = closest_near(P, cx, cy, hint, window)
-        e = _at(P, u)
+        e, spd = _at_speed(P, u)
         err = hypot(cx - e[1], cy - e[2])
         if chord:
             vx, vy = cx - prev_x, cy - prev_y
@@ -861,9 +951,21 @@ def track_one(P, l1, l2, st, out, trace):  # type: ignore[no-untyped-def]
 @_jit
 def track_many(P, l1, l2, settings, out, trace):  # type: ignore[no-untyped-def]
     """:func:`track_one` for every row of ``settings``; a run that raises is marked
-    ``UNHANDLED`` (for the reference engine to redo), and the others go on."""
+    ``UNHANDLED`` (for the reference engine to redo), and the others go on. Runs from the
+    pose of the run before (as in most sweeps) share its start, global search included."""
+    lam = mu = math.nan  # the first run makes its start
     for i in range(settings.shape[0]):
         try:
-            track_one(P, l1, l2, settings[i], out[i], trace)
+            if not (_same(settings[i, S_LAM0], lam) and _same(settings[i, S_MU0], mu)):
+                lam, mu = settings[i, S_LAM0], settings[i, S_MU0]
+                start = start_of(P, l1, l2, lam, mu)
+            track_one(P, l1, l2, settings[i], out[i], trace, start)
         except Exception:
+            lam = mu = math.nan  # the start may be what raised: made again for the next run
             out[i, R_STATUS] = UNHANDLED
+
+
+@_inline
+def _same(a: float, b: float) -> bool:
+    """``a`` and ``b`` are the same float, sign of zero included (NaN is never the same)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)

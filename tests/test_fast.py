@@ -161,6 +161,26 @@ def test_the_kernels_arc_length_is_the_paths() -> None:
             assert _kernel.arc_length(encoded, u) == path.arc_length(u), (name, u)
 
 
+def test_the_kernels_searches_are_the_paths_in_their_widest_windows() -> None:
+    """The sampled searches at their largest (the global one; a window wider than the path,
+    from points far off it where no convexity holds) fit in the kernel's scratch rows and
+    find the reference's closest point, bit for bit."""
+    from curvtrack import _kernel
+
+    rng = random.Random("searches")
+    for name, path in PATHS.items():
+        encoded = fast.encode_path(path)
+        work = _kernel.scratch(encoded)
+        span = path.u_end - path.u_start
+        for _ in range(40):
+            x, y = rng.uniform(-1500.0, 1500.0), rng.uniform(-1500.0, 1500.0)
+            hint = path.u_start + span * rng.random()
+            window = rng.choice([1e4, 1e5, 2.0 * path.length])
+            assert _kernel.closest_global(encoded, x, y, work) == path.closest(x, y), name
+            near = _kernel.closest_near(encoded, x, y, hint, window, work)
+            assert near == path.closest(x, y, hint, window), (name, x, y, hint, window)
+
+
 @pytest.mark.parametrize("name", list(PATHS))
 def test_fast_summaries_are_build_summarys_to_the_last_bit(name: str) -> None:
     """The traversed length the loop integrates is the one ``build_summary`` would."""

@@ -400,7 +400,7 @@ def arc_length(P, u):  # type: ignore[no-untyped-def]
     return tc[k] + h * total
 
 
-@_jit
+@_jit_borrowed
 def _refine(P, x, y, lo, u, hi):  # type: ignore[no-untyped-def]
     for _ in range(50):
         px, py, dx, dy, ddx, ddy, _a, _b = derivatives(P, u)
@@ -421,32 +421,36 @@ def _refine(P, x, y, lo, u, hi):  # type: ignore[no-untyped-def]
     return u
 
 
-@_jit
-def _search(P, x, y, grid, table):  # type: ignore[no-untyped-def]
-    n = len(grid)
-    px = np.empty(n)
-    py = np.empty(n)
-    sq = np.empty(n)
+@_jit_borrowed
+def _search(P, x, y, grid, n, table, work):  # type: ignore[no-untyped-def]
+    """The sampled search of ``grid[:n]`` (``DesiredPath._search``); the samples' points
+    and squared distances go in rows 1 to 3 of ``work`` (see :func:`scratch`)."""
+    if n > work.shape[1]:
+        raise ValueError("the search's scratch is too small")  # the reference takes it
+    px, py, sq = 1, 2, 3
     for k in range(n):
         if table:
-            px[k], py[k] = P[7][k], P[8][k]
+            work[px, k], work[py, k] = P[7][k], P[8][k]
         else:
-            px[k], py[k] = point(P, grid[k])
-        sq[k] = (px[k] - x) * (px[k] - x) + (py[k] - y) * (py[k] - y)
+            work[px, k], work[py, k] = point(P, grid[k])
+        ex, ey = work[px, k] - x, work[py, k] - y
+        work[sq, k] = ex * ex + ey * ey
     last = n - 1
     best_k = 0
     for k in range(1, n):
-        if sq[k] < sq[best_k]:
+        if work[sq, k] < work[sq, best_k]:
             best_k = k
-    best_u, best_d = grid[best_k], hypot(px[best_k] - x, py[best_k] - y)
+    best_u, best_d = grid[best_k], hypot(work[px, best_k] - x, work[py, best_k] - y)
     for k in range(n):
         left, right = max(k - 1, 0), min(k + 1, last)
-        if sq[k] > sq[left] or sq[k] > sq[right]:
+        if work[sq, k] > work[sq, left] or work[sq, k] > work[sq, right]:
             continue
+        kx, ky = work[px, k], work[py, k]
         spacing = _max(
-            hypot(px[left] - px[k], py[left] - py[k]), hypot(px[k] - px[right], py[k] - py[right])
+            hypot(work[px, left] - kx, work[py, left] - ky),
+            hypot(kx - work[px, right], ky - work[py, right]),
         )
-        if hypot(px[k] - x, py[k] - y) - spacing > best_d:
+        if hypot(kx - x, ky - y) - spacing > best_d:
             continue
         u = _refine(P, x, y, grid[left], grid[k], grid[right])
         qx, qy = point(P, u)
@@ -456,7 +460,7 @@ def _search(P, x, y, grid, table):  # type: ignore[no-untyped-def]
     return best_u
 
 
-@_jit
+@_jit_borrowed
 def _descend(P, x, y, inner, edge):  # type: ignore[no-untyped-def]
     fp = P[1]
     u_start, u_end = fp[F_U_START], fp[F_U_END]
@@ -484,7 +488,7 @@ def _descend(P, x, y, inner, edge):  # type: ignore[no-untyped-def]
     return u if hypot(px - x, py - y) <= db else b
 
 
-@_jit
+@_jit_borrowed
 def _snap_seam(P, u):  # type: ignore[no-untyped-def]
     fp = P[1]
     if fp[F_CLOSED] != 0.0 and (fp[F_U_END] - u) * speed(P, fp[F_U_END]) <= fp[F_SEAM]:
@@ -492,8 +496,8 @@ def _snap_seam(P, u):  # type: ignore[no-untyped-def]
     return u
 
 
-@_jit
-def closest_global(P, x, y):  # type: ignore[no-untyped-def]
+@_jit_borrowed
+def closest_global(P, x, y, work):  # type: ignore[no-untyped-def]
     kind, fp = P[0], P[1]
     u_start, u_end = fp[F_U_START], fp[F_U_END]
     if kind == LINE:
@@ -511,7 +515,7 @@ def closest_global(P, x, y):  # type: ignore[no-untyped-def]
         to_start = (sx - x) ** 2 + (sy - y) ** 2
         to_end = (fx - x) ** 2 + (fy - y) ** 2
         return u_start if to_start <= to_end else u_end
-    return _snap_seam(P, _search(P, x, y, P[6], True))
+    return _snap_seam(P, _search(P, x, y, P[6], len(P[6]), True, work))
 
 
 @_jit_borrowed
@@ -577,8 +581,8 @@ def _closest_near_direct(P, x, y, u_hint, window):  # type: ignore[no-untyped-de
     return _newton_if_convex(P, x, y, hint, lo, hi, d)
 
 
-@_jit
-def closest_near(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
+@_jit_borrowed
+def closest_near(P, x, y, u_hint, window, work):  # type: ignore[no-untyped-def]
     u = _closest_near_direct(P, x, y, u_hint, window)
     if u == u:  # not NaN
         return u
@@ -588,20 +592,23 @@ def closest_near(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
     du = _max(window, 1e-6) / speed(P, hint)
     lo = _max(u_start, hint - du)
     hi = _min(u_end, hint + du)
-    return _closest_sampled(P, x, y, lo, hi)
+    return _closest_sampled(P, x, y, lo, hi, work)
 
 
-@_jit
-def _closest_sampled(P, x, y, lo, hi):  # type: ignore[no-untyped-def]
-    """The rest of :func:`closest_near`: the sampled search of the window and the walk on."""
+@_jit_borrowed
+def _closest_sampled(P, x, y, lo, hi, work):  # type: ignore[no-untyped-def]
+    """The rest of :func:`closest_near`: the sampled search of the window (its grid in row
+    0 of ``work``) and the walk on."""
     fp = P[1]
     u_start, u_end = fp[F_U_START], fp[F_U_END]
     n = max(8, math.ceil(fp[F_SEGMENTS] * (hi - lo) / (u_end - u_start)))
-    grid = np.empty(n + 1)
+    if n + 1 > work.shape[1]:
+        raise ValueError("the search's scratch is too small")  # the reference takes it
+    grid = work[0]
     for k in range(n):
         grid[k] = lo + (hi - lo) * k / n
     grid[n] = hi
-    u = _search(P, x, y, grid, False)
+    u = _search(P, x, y, grid, n + 1, False, work)
     edge_tol = 1e-9 * (hi - lo)
     if u - lo <= edge_tol and lo > u_start:
         return _descend(P, x, y, grid[1], lo)
@@ -741,18 +748,27 @@ def _abs_or_inf(value: float) -> float:
 
 
 @_jit
-def start_of(P, l1, l2, lam, mu):  # type: ignore[no-untyped-def]
+def scratch(P):  # type: ignore[no-untyped-def]
+    """The sampled searches' working rows (grid, x, y, squared distance), made once for
+    many runs, so that nothing in the loop allocates: a window's grid has at most the
+    table's segments and two more (:func:`_closest_sampled`), the global search the
+    table's knots."""
+    return np.empty((4, max(len(P[6]), int(P[1][F_SEGMENTS]) + 2, 9)))
+
+
+@_jit_borrowed
+def start_of(P, l1, l2, lam, mu, work):  # type: ignore[no-untyped-def]
     """Where a run from ``(lam, mu)`` starts: C, its closest point's parameter (by the
     global search), that point (:func:`at`), the path's speed there and the position
     error."""
     cx, cy = _position(l1, l2, lam, mu)
-    u = closest_global(P, cx, cy)
+    u = closest_global(P, cx, cy, work)
     e, spd = _at_speed(P, u)
     return cx, cy, u, e, spd, hypot(cx - e[1], cy - e[2])
 
 
-@_jit
-def track_one(P, l1, l2, st, out, trace, start):  # type: ignore[no-untyped-def]
+@_jit_borrowed
+def track_one(P, l1, l2, st, out, trace, start, work):  # type: ignore[no-untyped-def]
     """One run of ``tracker.track`` from ``start`` (:func:`start_of` its initial pose): its
     summary figures into ``out``; the per-step position error, tangential error, correction
     flag and driving variable into ``trace`` when it has rows for them."""
@@ -894,7 +910,7 @@ def track_one(P, l1, l2, st, out, trace, start):  # type: ignore[no-untyped-def]
         window = 0.25 * (moved + err) + 1.0
         u = _closest_near_direct(P, cx, cy, hint, window)
         if u != u:  # NaN: the sampled search (a call of its own keeps the loop lean)
-            u = closest_near(P, cx, cy, hint, window)
+            u = closest_near(P, cx, cy, hint, window, work)
         e, spd = _at_speed(P, u)
         err = hypot(cx - e[1], cy - e[2])
         if chord:
@@ -954,12 +970,13 @@ def track_many(P, l1, l2, settings, out, trace):  # type: ignore[no-untyped-def]
     ``UNHANDLED`` (for the reference engine to redo), and the others go on. Runs from the
     pose of the run before (as in most sweeps) share its start, global search included."""
     lam = mu = math.nan  # the first run makes its start
+    work = scratch(P)
     for i in range(settings.shape[0]):
         try:
             if not (_same(settings[i, S_LAM0], lam) and _same(settings[i, S_MU0], mu)):
                 lam, mu = settings[i, S_LAM0], settings[i, S_MU0]
-                start = start_of(P, l1, l2, lam, mu)
-            track_one(P, l1, l2, settings[i], out[i], trace, start)
+                start = start_of(P, l1, l2, lam, mu, work)
+            track_one(P, l1, l2, settings[i], out[i], trace, start, work)
         except Exception:
             lam = mu = math.nan  # the start may be what raised: made again for the next run
             out[i, R_STATUS] = UNHANDLED

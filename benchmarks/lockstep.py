@@ -572,7 +572,7 @@ def check(setup: Any, runs: int) -> dict[str, Any]:
     lock = track_lockstep(path, arm, matrix)
     out = np.zeros((runs, k.N_RESULTS))
     no_trace = np.zeros((0, 4))
-    k.track_many(fast.encode_path(path), float(arm.l1), float(arm.l2), matrix, out, no_trace)
+    k.track_many(fast.kernel_path(path), float(arm.l1), float(arm.l2), matrix, out, no_trace)
     agree = agree_steps = agree_corr = compiled_agree = 0
     worst_diff = 0.0
     for i, st in enumerate(settings):
@@ -626,7 +626,7 @@ def time_both(setup: Any, runs: int, repeat: int) -> dict[str, Any]:
     disturbances; only the tracking call is timed (the settings matrix is built before)."""
     arm, path = setup.mechanism, setup.path
     _, matrix = design_rows(setup, runs)
-    encoded = fast.encode_path(path)
+    encoded = fast.kernel_path(path)
     l1, l2 = float(arm.l1), float(arm.l2)
     no_trace = np.zeros((0, 4))
     # Load numba's cache (or compile) before anything is timed.

@@ -152,7 +152,7 @@ def test_the_kernels_arc_length_is_the_paths() -> None:
 
     rng = random.Random("arc-length")
     for name, path in PATHS.items():
-        encoded = fast.encode_path(path)
+        encoded = fast.kernel_path(path)
         span = path.u_end - path.u_start
         knots = path._table()[0]
         us = [path.u_start, path.u_end, path.u_start - 1.0, path.u_end + 1.0, *knots[::7]]
@@ -169,7 +169,7 @@ def test_the_kernels_searches_are_the_paths_in_their_widest_windows() -> None:
 
     rng = random.Random("searches")
     for name, path in PATHS.items():
-        encoded = fast.encode_path(path)
+        encoded = fast.kernel_path(path)
         work = _kernel.scratch(encoded)
         span = path.u_end - path.u_start
         for _ in range(40):
@@ -191,7 +191,7 @@ def test_fast_summaries_are_build_summarys_to_the_last_bit(name: str) -> None:
     path = PATHS[name]
     rng = random.Random(f"bits-{name}")
     rows = [fast.settings_row(_random_settings(rng), *_start(path, rng)) for _ in range(100)]
-    out, _ = fast._run(ARM, path, rows, 0)
+    _, out, _ = fast._run(ARM, path, rows, 0)
     summaries = fast.fast_summaries(ARM, path, rows)
     checked = 0
     for row, r, summary in zip(rows, out.tolist(), summaries, strict=True):

@@ -34,6 +34,7 @@ __all__ = [
     "FastPath",
     "encode_path",
     "fast_summaries",
+    "kernel_path",
     "run_matrix",
     "settings_matrix",
     "settings_row",
@@ -77,6 +78,16 @@ def encode_path(path: DesiredPath) -> FastPath:
     if "fast_path" not in path.memo:
         path.memo["fast_path"] = _encode(path)
     found: FastPath = path.memo["fast_path"]
+    return found
+
+
+def kernel_path(path: DesiredPath) -> tuple[Any, ...]:
+    """:func:`encode_path` as a plain tuple, the form the compiled loop is called with: numba
+    reads a plain tuple's type in C, a named tuple's in Python (2.3 us a call, against 5.1,
+    for a run of some 60 us)."""
+    if "kernel_path" not in path.memo:
+        path.memo["kernel_path"] = tuple(encode_path(path))
+    found: tuple[Any, ...] = path.memo["kernel_path"]
     return found
 
 
@@ -199,7 +210,7 @@ def run_matrix(
     from curvtrack import _kernel as k
 
     out = np.zeros((len(settings), k.N_RESULTS))
-    encoded, l1, l2 = encode_path(path), float(arm.l1), float(arm.l2)
+    encoded, l1, l2 = kernel_path(path), float(arm.l1), float(arm.l2)
     if entering is not None:
         entering()
     k.track_many(encoded, l1, l2, settings, out, _NO_TRACE)
@@ -246,14 +257,15 @@ def _summary_columns(
 
 def _run(
     arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]] | np.ndarray, trace_rows: int
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The settings matrix of ``rows``, and the compiled loop's outcomes and trace."""
     from curvtrack import _kernel as k
 
     settings = np.array(rows, dtype=float).reshape(-1, k.N_SETTINGS)
     out = np.zeros((len(settings), k.N_RESULTS))
     trace_out = np.zeros((trace_rows, 4))
-    k.track_many(encode_path(path), float(arm.l1), float(arm.l2), settings, out, trace_out)
-    return out, trace_out
+    k.track_many(kernel_path(path), float(arm.l1), float(arm.l2), settings, out, trace_out)
+    return settings, out, trace_out
 
 
 def fast_summaries(
@@ -261,12 +273,12 @@ def fast_summaries(
 ) -> list[TrackSummary | None]:
     """The summary of each run (a :func:`settings_row`, or a row of a
     :func:`settings_matrix`), or None for a run the fast engine left to the reference."""
-    out, _ = _run(arm, path, rows, 0)
-    return _summaries(arm, path, rows, out)
+    settings, out, _ = _run(arm, path, rows, 0)
+    return _summaries(arm, path, settings, out)
 
 
 def _summaries(
-    arm: RRArm, path: DesiredPath, rows: Sequence[Sequence[float]] | np.ndarray, out: np.ndarray
+    arm: RRArm, path: DesiredPath, settings: np.ndarray, out: np.ndarray
 ) -> list[TrackSummary | None]:
     """One summary a run, by the scalar :func:`~curvtrack.results.build_summary`: for a
     handful of runs (a tuning trial's) it is faster than :func:`summary_columns`."""
@@ -274,14 +286,15 @@ def _summaries(
 
     reach = reachable_length(path, arm)
     found: list[TrackSummary | None] = []
-    for row, r in zip(np.asarray(rows).tolist(), out.tolist(), strict=True):
+    limits = settings[:, k.S_LIMIT_E].tolist()
+    for limit, r in zip(limits, out.tolist(), strict=True):
         if r[k.R_STATUS] != k.OK:
             found.append(None)
             continue
         found.append(
             build_summary(
                 path=path,
-                position_error_limit=row[k.S_LIMIT_E],
+                position_error_limit=limit,
                 reachable_length=reach,
                 steps=int(r[k.R_STEPS]),
                 corrections_lambda=int(r[k.R_CORR_LAMBDA]),
@@ -309,6 +322,6 @@ def trace(
     from curvtrack import _kernel as k
 
     rows = [settings_row(settings, lam0, mu0)]
-    out, steps = _run(arm, path, rows, settings.max_steps + 2)
-    (summary,) = _summaries(arm, path, rows, out)
+    matrix, out, steps = _run(arm, path, rows, settings.max_steps + 2)
+    (summary,) = _summaries(arm, path, matrix, out)
     return summary, steps[: int(out[0, k.R_COUNT])]

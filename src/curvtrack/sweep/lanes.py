@@ -55,13 +55,13 @@ def lanes_of(
     mechanism and path, else those that fail a check of ``build_run`` that depends on the
     settings (the reference reports it)."""
     from curvtrack import _kernel as k
-    from curvtrack.fast import encode_path, settings_matrix
+    from curvtrack.fast import kernel_path, settings_matrix
 
     setup = fast_setup(block.template.resolved)
     if setup is None or not positions:
         return None, list(positions)
     arm, path, lam0, mu0, margin, err0 = setup
-    encode_path(path)  # here, not first in the threads (it fills the path's memo)
+    kernel_path(path)  # here, not first in the threads (it fills the path's memo)
     chosen = np.asarray(positions, dtype=np.int64)
     every = len(positions) == len(block.rows)  # positions are increasing: all of them
     tracker = {

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -157,6 +158,31 @@ def test_result_table_matches_the_log(paper_run: TrackResult, paper_path: Desire
     # s is the arc length of E, increasing along a run that never turns back.
     assert np.all(np.diff(df["s"]) > 0)
     assert df["s"].iloc[-1] == pytest.approx(paper_run.summary.traversed_length, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        TrackerSettings(),
+        TrackerSettings(position_error_limit=3.0, increment_large_deg=2.5, theta_gain=0.9),
+        TrackerSettings(speed_ratio_limit=2.0, initial_driving="lambda", max_steps=40),
+    ],
+)
+def test_steps_csv_is_the_pandas_table_to_the_byte(
+    settings: TrackerSettings,
+    paper_arm: RRArm,
+    paper_path: PolynomialPath,
+    tmp_path: Path,
+) -> None:
+    """``write_steps_csv`` writes what ``to_pandas().to_csv(index=False)`` does, without
+    pandas; a NaN or infinite value and a mixed float column included."""
+    result = track(paper_arm, paper_path, settings, LAM0, MU0)
+    log = result.log
+    log.n[1], log.n_prime[2], log.m[3], log.m_prime[4] = math.nan, math.inf, -math.inf, -0.0
+    log.x[5] = 1e16  # written in exponent form by both
+    file = tmp_path / "steps.csv"
+    result.write_steps_csv(file)
+    assert file.read_bytes() == result.to_pandas().to_csv(index=False).encode()
 
 
 def test_summary_figures_are_consistent(paper_run: TrackResult) -> None:

@@ -115,7 +115,7 @@ def write_run(
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     steps = out_dir / STEPS_FILE
-    result.to_pandas().to_csv(steps, index=False)
+    result.write_steps_csv(steps)
     written.append(steps)
     summary = out_dir / SUMMARY_FILE
     summary.write_text(json.dumps(result.summary.to_dict(), indent=2) + "\n", encoding="utf-8")

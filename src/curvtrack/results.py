@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -9,6 +10,8 @@ from typing import TYPE_CHECKING, Any
 from curvtrack.settings import Driving, TrackerSettings
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     import numpy as np
     import pandas as pd
     from matplotlib.figure import Figure
@@ -37,6 +40,15 @@ STEP_COLUMNS = (
     "m",
     "m_prime",
 )
+
+
+#: The per-step columns that are not floats: as pandas writes them, so as they are.
+_EXACT_STEP_COLUMNS = frozenset({"step", "driving", "correction"})
+
+
+def _float_cell(value: float) -> str:
+    """A float as pandas' CSV writer gives it: its shortest digits, NaN empty."""
+    return "" if value != value else repr(float(value))
 
 
 @dataclass(kw_only=True, slots=True)
@@ -266,9 +278,28 @@ class TrackResult:
         """The per-step table, one row per step (step 0 is the initial pose)."""
         import pandas as pd
 
+        return pd.DataFrame(self.step_columns(), columns=list(STEP_COLUMNS))
+
+    def write_steps_csv(self, file: Path) -> None:
+        """The per-step table as ``to_pandas().to_csv(file, index=False)`` writes it, the
+        same bytes, without pandas (whose import was a third of ``curvtrack track``): a
+        float as its ``repr`` (numpy's shortest digits are the same), a missing one
+        (NaN) empty, a boolean as ``True`` or ``False``."""
+        columns = self.step_columns()
+        cells = [
+            columns[name] if name in _EXACT_STEP_COLUMNS else list(map(_float_cell, columns[name]))
+            for name in STEP_COLUMNS
+        ]
+        with file.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle, lineterminator="\n")
+            writer.writerow(STEP_COLUMNS)
+            writer.writerows(zip(*cells, strict=True))
+
+    def step_columns(self) -> dict[str, list[Any]]:
+        """The per-step table's columns (:data:`STEP_COLUMNS`), one value a step."""
         log = self.log
         deg = math.degrees
-        data = {
+        data: dict[str, list[Any]] = {
             "step": log.step,
             "lambda_deg": [deg(v) for v in log.lam],
             "mu_deg": [deg(v) for v in log.mu],
@@ -287,7 +318,7 @@ class TrackResult:
             "m": log.m,
             "m_prime": log.m_prime,
         }
-        return pd.DataFrame(data, columns=list(STEP_COLUMNS))
+        return data
 
     def plot(self) -> tuple[Figure, Figure]:
         """The Fig. 6- and Fig. 7-style figures of this run."""

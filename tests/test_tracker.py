@@ -175,7 +175,7 @@ def test_steps_csv_is_the_pandas_table_to_the_byte(
     tmp_path: Path,
 ) -> None:
     """``write_steps_csv`` writes what ``to_pandas().to_csv(index=False)`` does, without
-    pandas; a NaN or infinite value and a mixed float column included."""
+    pandas; NaN, both infinities, a negative zero and a value in exponent form included."""
     result = track(paper_arm, paper_path, settings, LAM0, MU0)
     log = result.log
     log.n[1], log.n_prime[2], log.m[3], log.m_prime[4] = math.nan, math.inf, -math.inf, -0.0

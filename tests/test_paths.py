@@ -559,3 +559,67 @@ def test_polynomial_speed_is_the_bases(paper_path: PolynomialPath, rng: random.R
     for _ in range(500):
         u = rng.uniform(paper_path.u_start, paper_path.u_end)
         assert paper_path._speed(u) == DesiredPath._speed(paper_path, u)
+
+
+def _horner_polynomial(path: PolynomialPath, u: float) -> tuple[float, ...]:
+    """``PolynomialPath.derivatives`` done with ``numpy.polyval``, the textbook form of
+    Horner's rule (for the same sums, the same bits)."""
+    s = path.sigma
+    x = s * u
+    c = np.polynomial.polynomial.Polynomial(path.coefficients)
+    y = [float(np.polyval(c.deriv(k).coef[::-1], x)) if k <= c.degree() else 0.0 for k in range(4)]
+    return (x, y[0], s, s * y[1], 0.0, y[2], 0.0, s * y[3])
+
+
+def test_polynomial_derivatives_are_horners_rule(
+    paper_path: PolynomialPath, rng: random.Random
+) -> None:
+    quintic = PolynomialPath((3.0, -2.0, 0.5, 1e-3, -2e-5, 7e-8), 400.0, -50.0)
+    for path in (paper_path, quintic):
+        for _ in range(300):
+            u = rng.uniform(path.u_start, path.u_end)
+            d = path.derivatives(u)
+            expected = _horner_polynomial(path, u)
+            assert d == pytest.approx(expected, rel=1e-13, abs=1e-15)
+            assert path.point(u) == d[:2]
+
+
+def _every_path_kind(paper_path: PolynomialPath) -> list[DesiredPath]:
+    return [
+        paper_path,
+        CirclePath((300.0, 400.0), 250.0, -90.0, 220.0),
+        CirclePath((-200.0, 500.0), 300.0, 0.0, -270.0),
+        LinePath((900.0, -200.0), (-300.0, 700.0)),
+        WaypointsPath([(900.0, 0.0), (700.0, 300.0), (500.0, 250.0), (300.0, 500.0)]),
+        figure_eight(0.4),
+    ]
+
+
+def test_at_speed_is_at_and_speed_to_the_bit(
+    paper_path: PolynomialPath, rng: random.Random
+) -> None:
+    for path in _every_path_kind(paper_path):
+        for _ in range(200):
+            u = rng.uniform(path.u_start, path.u_end)
+            e, speed = path._at_speed(u)
+            assert e == path.at(u)
+            assert speed == path._speed(u)
+
+
+def test_a_repeated_global_search_gives_what_a_fresh_path_gives(
+    paper_path: PolynomialPath, rng: random.Random
+) -> None:
+    """The last global search is kept: asked again for the same point it answers the
+    same, and for another point it searches again."""
+    spline = WaypointsPath([(900.0, 0.0), (700.0, 300.0), (500.0, 250.0), (300.0, 500.0)])
+    for path in (paper_path, spline):
+        fresh = type(path).__new__(type(path))
+        fresh.__dict__.update(path.__dict__)
+        fresh.memo = {}
+        for x, y in random_queries(path, rng, 60, 40.0):
+            fresh.memo.clear()
+            expected = fresh.closest(x, y)
+            assert path.closest(x, y) == expected
+            assert path.closest(x, y) == expected
+            other = fresh.closest(x + 25.0, y - 10.0)
+            assert path.closest(x + 25.0, y - 10.0) == other

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from curvtrack.mechanisms.base import Mechanism
-    from curvtrack.paths.base import DesiredPath, PathPoint
+    from curvtrack.paths.base import DesiredPath
 
 __all__ = ["StepLog", "TrackResult", "TrackSummary", "build_summary"]
 
@@ -82,41 +82,35 @@ class StepLog:
         else:
             self.corrections_mu += 1
 
-    def append(
-        self,
-        step: int,
-        lam: float,
-        mu: float,
-        x: float,
-        y: float,
-        e: PathPoint,
-        err: float,
-        theta: float,
-        driving: Driving,
-        increment: float,
-        correction: bool,
-        n: float,
-        n_prime: float,
-        m: float,
-        m_prime: float,
-    ) -> None:
-        self.step.append(step)
-        self.lam.append(lam)
-        self.mu.append(mu)
-        self.x.append(x)
-        self.y.append(y)
-        self.u.append(e.u)
-        self.ex.append(e.x)
-        self.ey.append(e.y)
-        self.position_error.append(err)
-        self.tangential_error.append(theta)
-        self.driving.append(driving)
-        self.increment.append(increment)
-        self.correction.append(correction)
-        self.n.append(n)
-        self.n_prime.append(n_prime)
-        self.m.append(m)
-        self.m_prime.append(m_prime)
+    def extend(self, rows: list[tuple[Any, ...]]) -> None:
+        """Append steps given as rows: ``step, lam, mu, x, y, e, position_error,
+        tangential_error, driving, increment, correction, n, n_prime, m, m_prime``, with
+        ``e`` the :class:`~curvtrack.paths.base.PathPoint` E. The tracker keeps a step as
+        one tuple, which costs less in its loop than seventeen appends."""
+        if not rows:
+            return
+        step, lam, mu, x, y, e, *rest = zip(*rows, strict=True)
+        self.step.extend(step)
+        self.lam.extend(lam)
+        self.mu.extend(mu)
+        self.x.extend(x)
+        self.y.extend(y)
+        self.u.extend(p.u for p in e)
+        self.ex.extend(p.x for p in e)
+        self.ey.extend(p.y for p in e)
+        columns: tuple[list[Any], ...] = (
+            self.position_error,
+            self.tangential_error,
+            self.driving,
+            self.increment,
+            self.correction,
+            self.n,
+            self.n_prime,
+            self.m,
+            self.m_prime,
+        )
+        for column, values in zip(columns, rest, strict=True):
+            column.extend(values)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
+from typing import Any
 
 from curvtrack.mechanisms.base import Mechanism
 from curvtrack.paths.base import DesiredPath
@@ -103,7 +104,7 @@ def track(
     lam, mu = lam0, mu0
     cx, cy = mechanism.position(lam, mu)
     u = path.closest(cx, cy)
-    e = path.at(u)
+    e, speed = path._at_speed(u)  # speed: the path's, mm per unit of u, at E
     err = math.hypot(cx - e.x, cy - e.y)
     if err > limit_e:
         raise InitialPoseError(
@@ -112,6 +113,7 @@ def track(
         )
     branch0 = mechanism.branch(lam, mu)
     log = StepLog()
+    rows: list[tuple[Any, ...]] = []  # the steps, for ``log.extend``
 
     driving = st.initial_driving
     # State of the active coordination, set at each correction point.
@@ -171,8 +173,8 @@ def track(
             log.count_correction(driving)
             first = False
 
-        log.append(
-            step, lam, mu, cx, cy, e, err, theta, driving, increment, correction, n, n_p, m, m_p
+        rows.append(
+            (step, lam, mu, cx, cy, e, err, theta, driving, increment, correction, n, n_p, m, m_p)
         )
         if u >= u_end - u_end_tol:
             termination = Termination.PATH_END
@@ -184,7 +186,7 @@ def track(
         # Section 3.1: binary step-size rule on the curvature properties at E.
         kappa, rate = e.curvature, e.curvature_rate
         if st.step_rule_lookahead > 0.0:
-            ahead = path.at(min(u_end, u + st.step_rule_lookahead / path._speed(u)))
+            ahead = path.at(min(u_end, u + st.step_rule_lookahead / speed))
             kappa = max(abs(kappa), abs(ahead.curvature))
             rate = max(abs(rate), abs(ahead.curvature_rate))
         coarse = abs(kappa) <= st.curvature_limit and (
@@ -212,10 +214,10 @@ def track(
         # follows the distance downhill if E lies beyond.
         mx, my = cx - prev_x, cy - prev_y
         moved = math.hypot(mx, my)
-        ahead_u = u + (mx * e.tx + my * e.ty) / path._speed(u)
+        ahead_u = u + (mx * e.tx + my * e.ty) / speed
         hint = min(max(ahead_u, path.u_start), u_end)
         u = path.closest(cx, cy, u_hint=hint, window=0.25 * (moved + err) + 1.0)
-        e = path.at(u)
+        e, speed = path._at_speed(u)
         err = math.hypot(cx - e.x, cy - e.y)
         if chord:
             vx, vy = cx - prev_x, cy - prev_y
@@ -236,13 +238,14 @@ def track(
             mechanism.reach_margin(cx, cy) <= st.boundary_margin
             or mechanism.reach_margin(e.x, e.y) < 0.0
         ):
-            log.append(
-                step, lam, mu, cx, cy, e, err, theta, driving, increment, False, n, n_p, m, m_p
+            rows.append(
+                (step, lam, mu, cx, cy, e, err, theta, driving, increment, False, n, n_p, m, m_p)
             )
             termination = Termination.WORKSPACE_BOUNDARY
             break
         correction = err > limit_e or abs(theta) > limit_t
 
+    log.extend(rows)
     return TrackResult(
         log=log,
         termination=termination,

@@ -73,7 +73,8 @@ class RRArm:
 
     def reach_margin(self, x: float, y: float) -> float:
         r = math.hypot(x, y)
-        return min(self.r_max - r, r - self.r_min)
+        # ``r_max`` and ``r_min`` written out: the tracker asks twice a step.
+        return min((self.l1 + self.l2) - r, r - abs(self.l1 - self.l2))
 
     def branch(self, lam: float, mu: float) -> int:
         s = math.sin(mu)

@@ -99,16 +99,13 @@ class DesiredPath(ABC):
 
     def at(self, u: float) -> PathPoint:
         """Position, unit tangent, curvature and curvature rate at ``u``."""
-        x, y, dx, dy, ddx, ddy, d3x, d3y = self.derivatives(u)
-        v2 = dx * dx + dy * dy
-        v = math.sqrt(v2)
-        cross = dx * ddy - dy * ddx
-        kappa = cross / (v2 * v)
-        # d(kappa)/du = (x'y''' - y'x''')/v^3 - 3 (x'y'' - y'x'')(x'x'' + y'y'')/v^5
-        dkappa_du = (dx * d3y - dy * d3x) / (v2 * v) - 3.0 * cross * (dx * ddx + dy * ddy) / (
-            v2 * v2 * v
-        )
-        return PathPoint(u, x, y, dx / v, dy / v, kappa, dkappa_du / v)
+        return _frame(u, self.derivatives(u))
+
+    def _at_speed(self, u: float) -> tuple[PathPoint, float]:
+        """:meth:`at` and :meth:`_speed` at ``u``, from one evaluation of the derivatives
+        (the same values as apart): the tracker needs both at every step."""
+        d = self.derivatives(u)
+        return _frame(u, d), math.hypot(d[2], d[3])
 
     @property
     def start(self) -> tuple[float, float]:
@@ -232,7 +229,15 @@ class DesiredPath(ABC):
             self._kappa_bounds = bounds
         return self._kappa_bounds
 
-    def _newton_if_convex(self, x: float, y: float, hint: float, lo: float, hi: float) -> float:
+    def _newton_if_convex(
+        self,
+        x: float,
+        y: float,
+        hint: float,
+        lo: float,
+        hi: float,
+        d: tuple[float, ...] | None = None,
+    ) -> float:
         """The closest point in ``[lo, hi]`` by Newton's method alone, when that is sure to
         be the one the sampled search finds; NaN when it is not.
 
@@ -243,22 +248,24 @@ class DesiredPath(ABC):
         there with one minimum, which Newton's method from the hint finds; the sampled
         search ends in Newton's method at the same root, so the two agree to rounding. When
         Newton does not converge within a few steps or leaves the window (the minimum may be
-        on or beyond its edge), the sampled search answers.
+        on or beyond its edge), the sampled search answers. ``d``: :meth:`derivatives` at
+        the hint, when the caller has them (its point and Newton's first step are those).
         """
         knots, cumulative = self._table()
         bounds = self._curvature_bounds()
         last = len(knots) - 2
         k_lo = min(bisect.bisect_right(knots, lo) - 1, last)
         k_hi = min(bisect.bisect_right(knots, hi) - 1, last)
-        px, py = self.point(hint)
-        ex, ey = px - x, py - y
+        if d is None:
+            d = self.derivatives(hint)
+        ex, ey = d[0] - x, d[1] - y
         reach = math.sqrt(ex * ex + ey * ey) + (cumulative[k_hi + 1] - cumulative[k_lo])
         if not max(bounds[k_lo : k_hi + 1]) * reach < self.convex_margin:
             return math.nan
         u = hint
         edge_tol = 1e-9 * (hi - lo)
-        for _ in range(_NEWTON_ITERATIONS):
-            px, py, dx, dy, ddx, ddy, _, _ = self.derivatives(u)
+        for i in range(_NEWTON_ITERATIONS):
+            px, py, dx, dy, ddx, ddy, _, _ = d if i == 0 else self.derivatives(u)
             ex, ey = px - x, py - y
             gp = dx * dx + dy * dy + ex * ddx + ey * ddy
             if not gp > 0.0:
@@ -323,12 +330,21 @@ class DesiredPath(ABC):
         self-approaching path, nor back across the seam of a closed one.
         """
         if u_hint is None:
-            return self._snap_seam(self._search(x, y, self._table()[0]))
+            # A sweep starts many runs from one pose: the last global search is kept.
+            x0, y0, u0 = self.memo.get("global_closest", (math.nan, math.nan, math.nan))
+            if x0 == x and y0 == y:
+                return float(u0)
+            u = self._snap_seam(self._search(x, y, self._table()[0]))
+            self.memo["global_closest"] = (x, y, u)
+            return u
         hint = min(max(u_hint, self.u_start), self.u_end)
-        du = max(window, 1e-6) / self._speed(hint)
+        # The derivatives at the hint give the speed there (as :meth:`_speed`), and the
+        # point and first step of Newton's method.
+        d = self.derivatives(hint)
+        du = max(window, 1e-6) / math.hypot(d[2], d[3])
         lo = max(self.u_start, hint - du)
         hi = min(self.u_end, hint + du)
-        u = self._newton_if_convex(x, y, hint, lo, hi)
+        u = self._newton_if_convex(x, y, hint, lo, hi, d)
         if u == u:  # not NaN
             return u
         # No coarser than the table, whose resolution the global search relies on.
@@ -360,3 +376,17 @@ def _local_minima(dist: list[float]) -> list[int]:
     if not dist[last] > dist[last - 1]:
         found.append(last)
     return found
+
+
+def _frame(u: float, d: tuple[float, ...]) -> PathPoint:
+    """The :class:`PathPoint` at ``u`` of a path whose derivatives there are ``d``."""
+    x, y, dx, dy, ddx, ddy, d3x, d3y = d
+    v2 = dx * dx + dy * dy
+    v = math.sqrt(v2)
+    cross = dx * ddy - dy * ddx
+    kappa = cross / (v2 * v)
+    # d(kappa)/du = (x'y''' - y'x''')/v^3 - 3 (x'y'' - y'x'')(x'x'' + y'y'')/v^5
+    dkappa_du = (dx * d3y - dy * d3x) / (v2 * v) - 3.0 * cross * (dx * ddx + dy * ddy) / (
+        v2 * v2 * v
+    )
+    return PathPoint(u, x, y, dx / v, dy / v, kappa, dkappa_du / v)

@@ -91,6 +91,9 @@ class CirclePath(DesiredPath):
             0.0,
         )
 
+    def _at_speed(self, u: float) -> tuple[PathPoint, float]:
+        return self.at(u), self._speed(u)
+
     def _speed(self, u: float) -> float:
         return self.radius
 

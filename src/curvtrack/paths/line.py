@@ -43,6 +43,9 @@ class LinePath(DesiredPath):
         x, y = self.point(u)
         return PathPoint(u, x, y, self._tx, self._ty, 0.0, 0.0)
 
+    def _at_speed(self, u: float) -> tuple[PathPoint, float]:
+        return self.at(u), self._speed(u)
+
     def _speed(self, u: float) -> float:
         return 1.0
 

@@ -47,28 +47,38 @@ class PolynomialPath(DesiredPath):
     def derivatives(
         self, u: float
     ) -> tuple[float, float, float, float, float, float, float, float]:
+        # Horner's rule written out for each derivative (the same sums as ``_horner``): the
+        # tracker asks for derivatives several times a step, and four calls cost more than
+        # the arithmetic.
         s = self.sigma
         x = s * u
         h0, h1, h2, h3 = self._horner
-        return (
-            x,
-            _horner(h0, x),
-            s,
-            s * _horner(h1, x),
-            0.0,
-            _horner(h2, x),
-            0.0,
-            s * _horner(h3, x),
-        )
+        y0 = y1 = y2 = y3 = 0.0
+        for c in h0:
+            y0 = y0 * x + c
+        for c in h1:
+            y1 = y1 * x + c
+        for c in h2:
+            y2 = y2 * x + c
+        for c in h3:
+            y3 = y3 * x + c
+        return (x, y0, s, s * y1, 0.0, y2, 0.0, s * y3)
 
     def point(self, u: float) -> tuple[float, float]:
         x = self.sigma * u
-        return x, _horner(self._horner[0], x)
+        y = 0.0
+        for c in self._horner[0]:
+            y = y * x + c
+        return x, y
 
     def _speed(self, u: float) -> float:
         # The base class's hypot of (x', y'), with y' alone evaluated.
         s = self.sigma
-        return math.hypot(s, s * _horner(self._horner[1], s * u))
+        x = s * u
+        y1 = 0.0
+        for c in self._horner[1]:
+            y1 = y1 * x + c
+        return math.hypot(s, s * y1)
 
     @property
     def x_range(self) -> tuple[float, float]:

@@ -81,7 +81,9 @@ COMPENSATED_SUM = sys.version_info >= (3, 12)
 
 _jit = njit(cache=True, nogil=True, error_model="numpy")
 #: Small helpers are inlined into their callers in numba's IR: a call that passes the path
-#: tuple costs more than the arithmetic it does.
+#: tuple costs more than the arithmetic it does. So are the three path functions of every
+#: step (the windowed search's direct case, its Newton steps, the point E and the speed
+#: there): as calls, passing the tuple (some seventy words) took a fifth of a run.
 _inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 #: For the hot functions of the loop, which allocate nothing (nor may anything they call):
 #: without numba's reference counting (its ``_nrt`` option), reading the path tuple's arrays
@@ -518,7 +520,7 @@ def closest_global(P, x, y, work):  # type: ignore[no-untyped-def]
     return _snap_seam(P, _search(P, x, y, P[6], len(P[6]), True, work))
 
 
-@_jit_borrowed
+@_inline
 def _newton_if_convex(P, x, y, hint, lo, hi, d):  # type: ignore[no-untyped-def]
     """``DesiredPath._newton_if_convex``: Newton alone where the distance is convex, else
     NaN. ``d``: :func:`derivatives` at ``hint``, which the caller has made (the point at
@@ -556,7 +558,7 @@ def _newton_if_convex(P, x, y, hint, lo, hi, d):  # type: ignore[no-untyped-def]
     return math.nan
 
 
-@_jit_borrowed
+@_inline
 def _closest_near_direct(P, x, y, u_hint, window):  # type: ignore[no-untyped-def]
     """:func:`closest_near` where it needs no sampled search: a line or circle, or the
     convex case (:func:`_newton_if_convex`); NaN otherwise."""
@@ -623,11 +625,11 @@ def _at(P, u):  # type: ignore[no-untyped-def]
     return at(P, u)
 
 
-@_jit_borrowed
+@_inline
 def _at_speed(P, u):  # type: ignore[no-untyped-def]
-    """:func:`at` and :func:`speed` at ``u`` without reference counting, for the loop: the
-    loop needs the speed where it has the point, and both come of one evaluation of the
-    derivatives (the same bits as apart)."""
+    """:func:`at` and :func:`speed` at ``u``, for the loop: the loop needs the speed where
+    it has the point, and both come of one evaluation of the derivatives (the same bits
+    as apart)."""
     if P[0] == CIRCLE or P[0] == LINE:
         return at(P, u), speed(P, u)
     d = derivatives(P, u)

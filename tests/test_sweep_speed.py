@@ -14,11 +14,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from curvtrack.config import ConfigError, config_from_dict
+from curvtrack.config import ConfigError, config_from_dict, config_text, packaged_config
 from curvtrack.sweep import engine as engine_module
 from curvtrack.sweep import load_study, run, run_study
 from curvtrack.sweep.store import ResultsStore, table_frame
-from curvtrack.sweep.study import Study, run_id_of
+from curvtrack.sweep.study import Expansion, Study, run_id_of, study_from_dict
 from curvtrack.sweep.worker import run_batch, run_one
 
 TIMING = ["wall_time_s"]
@@ -104,6 +104,32 @@ def test_quick_expansion_gives_the_full_validations_ids_and_configs(
     )
     for spec in listed.expand():
         assert (spec.run_id, spec.config, spec.error) == _slow(listed, spec)
+
+
+@pytest.mark.parametrize("paths", ["", "paper, sine"])
+def test_the_tables_ids_and_config_texts_are_each_runs_own(
+    write_study: Callable[..., Path], paths: str
+) -> None:
+    """``Expansion.run_ids`` and ``config_texts`` (the table's ``run_id`` and ``config``),
+    on one path (a block's runs consecutive) and on two (interleaved), the study expanded
+    at once and in chunks: each run's own, by the full validation of its raw config."""
+    study = _random_study(
+        write_study, "columns", 150, "increment_large_deg: {{low: 0.5, high: 3}}", paths
+    )
+    expected = [_slow(study, spec) for spec in study.expand()]
+    assert all(resolved is not None for _, resolved, _ in expected)
+    ids = [run_id for run_id, _, _ in expected]
+    texts = [config_text(resolved) for _, resolved, _ in expected]
+    chunks = list(study.iter_columns(64, first=16))
+    assert len(chunks) > 2
+    for chunk in chunks:  # its runs from ``offset`` on
+        runs = slice(chunk.offset, chunk.offset + len(chunk.paths))
+        assert chunk.run_ids == ids[runs]
+        assert chunk.config_texts() == texts[runs]
+    for expansion in (study.expand_columns(), Expansion.join(chunks)):
+        assert [len(block.rows) for block in expansion.quick]  # the quick route
+        assert expansion.run_ids == ids
+        assert expansion.config_texts() == texts
 
 
 def test_templates_kept_for_the_process_follow_the_base_and_the_path(
@@ -856,6 +882,30 @@ def test_a_run_repeated_in_a_new_study_is_computed_and_stored_once(
     pd.testing.assert_frame_equal(
         again.table.drop(columns=TIMING), table.drop(columns=TIMING), check_like=True
     )
+
+
+def test_a_chunk_that_repeats_an_earlier_chunk_is_computed_but_not_stored(
+    tmp_path: Path,
+) -> None:
+    """Each of a chunk's runs new in itself, all of them seen in the chunk before (the
+    study expands 1,024 settings first): the second chunk's runs are not stored again."""
+    settings = [{"tracker.position_error_limit": 3.0 + 0.01 * k} for k in range(1024)]
+    study = study_from_dict(
+        {
+            "name": "twice",
+            "base": str(packaged_config("paper_table1")),
+            "design": {"type": "list", "runs": settings + settings},
+        },
+        source=tmp_path / "study.yaml",
+    )
+    outcome = run_study(study, workers=2, out=tmp_path / "out", progress=False)
+    table = outcome.table
+    assert len(table) == 2048
+    assert (outcome.computed, outcome.skipped) == (1024, 1024)
+    assert table["run_id"].nunique() == 1024
+    assert len(ResultsStore(tmp_path / "out").load_table()) == 1024
+    halves = table.iloc[:1024].reset_index(drop=True), table.iloc[1024:].reset_index(drop=True)
+    pd.testing.assert_frame_equal(halves[0].drop(columns=TIMING), halves[1].drop(columns=TIMING))
 
 
 def test_a_sweep_pauses_the_garbage_collector_and_restores_it(

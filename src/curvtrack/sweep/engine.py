@@ -518,7 +518,7 @@ def _queue_chunk(
         return True
 
     if lanes is not None and not done:
-        _queue_before_ids(chunk.quick, lanes, new, slow)
+        _queue_before_ids(chunk.quick, lanes, new, seen, slow)
     else:
         for block in chunk.quick:
             positions = [j for j, run_id in enumerate(block.run_ids) if new(run_id)]
@@ -558,11 +558,14 @@ def _queue_before_ids(
     blocks: Sequence[QuickRuns],
     lanes: LaneRunner,
     new: Callable[[str], bool],
+    seen: set[str],
     slow: list[tuple[str, Mapping[str, Any]]],
 ) -> None:
     """Queue every run of ``blocks`` on ``lanes`` from its settings, then make the run ids
     (while the threads run) and mark the runs that are not ``new`` as repeated: they run,
-    but are not stored. The runs the fast engine leaves go into ``slow`` if new."""
+    but are not stored. The runs the fast engine leaves go into ``slow`` if new. Nothing is
+    stored yet, so a run is new unless ``seen`` (the study's runs so far) has its id:
+    a block of ids all new, as in most studies, is checked and added at once."""
     queued: list[tuple[QuickRuns, Lane | None, list[int]]] = []
     for block in blocks:
         lane, left = lanes_of(block, range(len(block.rows)), cached_fast_setup)
@@ -571,10 +574,15 @@ def _queue_before_ids(
         queued.append((block, lane, left))
     lanes.started()
     for block, lane, left in queued:
-        fresh = [new(run_id) for run_id in block.run_ids]  # the ids are made here
+        ids = block.run_ids  # the ids are made here
+        if seen.isdisjoint(ids) and len(unique := set(ids)) == len(ids):
+            seen |= unique  # every run is new: ``new`` for each, at once
+            slow.extend((ids[j], block.config(j)) for j in left)
+            continue
+        fresh = [new(run_id) for run_id in ids]
         if lane is not None and not all(fresh):
             lane.repeated.update(j for j in lane.positions.tolist() if not fresh[j])
-        slow.extend((block.run_ids[j], block.config(j)) for j in left if fresh[j])
+        slow.extend((ids[j], block.config(j)) for j in left if fresh[j])
 
 
 def _use_pool(runs: int, workers: int, engine: str, startup: float) -> bool:

@@ -224,6 +224,16 @@ class Study:
         )
 
 
+def _put(column: list[Any], block: QuickRuns, values: list[Any], offset: int) -> None:
+    """``column[k - offset] = values[j]`` for the block's run ``k = block.rows[j]``."""
+    if block.contiguous and block.rows:
+        start = block.rows[0] - offset
+        column[start : start + len(values)] = values
+        return
+    for k, value in zip(block.rows, values, strict=True):
+        column[k - offset] = value
+
+
 @dataclass(frozen=True, kw_only=True)
 class Expansion:
     """Every run of a study as columns, in design order (setting by setting, the paths
@@ -265,8 +275,7 @@ class Expansion:
         """Each run's ``run_id``, in order."""
         ids = list(self.own_ids)
         for block in self.quick:
-            for k, run_id in zip(block.rows, block.run_ids, strict=True):
-                ids[k - self.offset] = run_id
+            _put(ids, block, block.run_ids, self.offset)
         return ids
 
     def config_texts(self) -> list[str]:
@@ -274,8 +283,7 @@ class Expansion:
         order: the quick blocks' from their templates, without a config object."""
         texts = ["" if config is None else config_text(config) for config in self.configs]
         for block in self.quick:
-            for j, k in enumerate(block.rows):
-                texts[k - self.offset] = block.config_text(j)
+            _put(texts, block, block.texts, self.offset)
         return texts
 
     def config(self, k: int) -> Mapping[str, Any] | None:
@@ -309,30 +317,33 @@ class QuickRuns:
 
     @functools.cached_property
     def texts(self) -> list[str]:
-        """Each run's tracker section, as compact, key-sorted JSON."""
+        """Each run's :meth:`config_text`: the template's text with the run's tracker
+        section, joined once (the run id hashes it, and the table's ``config`` is it)."""
         texts: list[str] = []
         start = 0
+        head, tail = self.template.head_text, self.template.tail
         for stop, varied in self.groups:
             columns = (
                 self.tracker  # one group: all of it
                 if start == 0 and stop == len(self.rows)
                 else {key: values[start:stop] for key, values in self.tracker.items()}
             )
-            texts.extend(self.template.texts(columns, varied))
+            texts.extend(self.template.texts(columns, varied, head=head, tail=tail))
             start = stop
         return texts
 
     @functools.cached_property
     def run_ids(self) -> list[str]:
-        """Each run's ``run_id``: the hash of :meth:`config_text`, from the template's
-        hashed head on."""
-        head, tail = self.template.head, self.template.tail
-        ids = []
-        for text in self.texts:
-            digest = head.copy()
-            digest.update((text + tail).encode())
-            ids.append(digest.hexdigest()[:16])
-        return ids
+        """Each run's ``run_id``: the hash of :meth:`config_text`."""
+        sha256 = hashlib.sha256
+        return [digest.hexdigest()[:16] for digest in map(sha256, map(str.encode, self.texts))]
+
+    @functools.cached_property
+    def contiguous(self) -> bool:
+        """Whether the block's runs are consecutive runs of the study (one path, or the
+        study's only quick block): its columns then go into the study's by slicing."""
+        rows = self.rows
+        return not rows or rows[-1] - rows[0] == len(rows) - 1
 
     def shifted(self, offset: int) -> QuickRuns:
         """The block with its runs' indices moved by ``offset`` (a chunk's first run)."""
@@ -356,7 +367,7 @@ class QuickRuns:
     def config_text(self, j: int) -> str:
         """``json.dumps(self.config(j), sort_keys=True, separators=(",", ":"))``, the text
         its ``run_id`` hashes, made from the pre-serialised rest."""
-        return self.template.head_text + self.texts[j] + self.template.tail
+        return self.texts[j]
 
 
 _TRACKER_PREFIX = "tracker."
@@ -386,7 +397,6 @@ class _Template:
         after = [k for k in keys if k > "tracker"]
         prefix = "{" + "".join(f"{config_text(k)}:{config_text(resolved[k])}," for k in before)
         self.head_text = prefix + '"tracker":'
-        self.head = hashlib.sha256(self.head_text.encode())
         self.tail = "".join(f",{config_text(k)}:{config_text(resolved[k])}" for k in after) + "}"
         # The accepted type and the canonical form of each tracker key's values.
         self.kinds: dict[str, Any] = {}
@@ -491,11 +501,18 @@ class _Template:
             path=path_name, template=self, rows=rows, tracker=tracker, groups=tuple(kept)
         )
 
-    def texts(self, columns: Mapping[str, list[Any]], varied: Sequence[str]) -> list[str]:
-        """The tracker section's compact, key-sorted JSON of each run: the fixed text
-        between the varied values, joined with each run's values (``json.dumps`` writes a
-        float as its ``repr``, an int as its ``str``)."""
-        segments = ["{"]  # the fixed text before each varied value, and after the last
+    def texts(
+        self,
+        columns: Mapping[str, list[Any]],
+        varied: Sequence[str],
+        *,
+        head: str = "",
+        tail: str = "",
+    ) -> list[str]:
+        """The tracker section's compact, key-sorted JSON of each run, between ``head``
+        and ``tail``: the fixed text between the varied values, joined with each run's
+        values (``json.dumps`` writes a float as its ``repr``, an int as its ``str``)."""
+        segments = [head + "{"]  # the fixed text before each varied value, and after the last
         fields: list[list[str]] = []
         for n, key in enumerate(sorted(columns)):
             entry = ("," if n else "") + config_text(key) + ":"
@@ -512,7 +529,7 @@ class _Template:
                 segments.append("")
             else:
                 segments[-1] += entry + config_text(self.tracker[key])
-        segments[-1] += "}"
+        segments[-1] += "}" + tail
         if not fields:
             return segments * len(next(iter(columns.values()), []))
         interleaved: list[Any] = [itertools.repeat(segments[0])]

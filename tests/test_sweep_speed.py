@@ -132,6 +132,37 @@ def test_the_tables_ids_and_config_texts_are_each_runs_own(
         assert expansion.config_texts() == texts
 
 
+def test_a_list_designs_runs_of_other_keys_keep_their_ids_and_config_texts(
+    tmp_path: Path,
+) -> None:
+    """Runs that vary other keys, alternating: the quick block holds them group by
+    group (its rows 0, 2, 4, 1, 3, 5), and each run's id and text stay its own."""
+    runs = [
+        {"tracker.position_error_limit": 4.0},
+        {"tracker.theta_gain": 0.6},
+        {"tracker.position_error_limit": 5.0},
+        {"tracker.theta_gain": 0.7},
+        {"tracker.position_error_limit": 6.0},
+        {"tracker.theta_gain": 0.8},
+    ]
+    study = study_from_dict(
+        {
+            "name": "alternating",
+            "base": str(packaged_config("paper_table1")),
+            "design": {"type": "list", "runs": runs},
+        },
+        source=tmp_path / "study.yaml",
+    )
+    expansion = study.expand_columns()
+    assert [block.rows for block in expansion.quick] == [[0, 2, 4, 1, 3, 5]]
+    expected = [_slow(study, spec) for spec in study.expand()]
+    assert expansion.run_ids == [run_id for run_id, _, _ in expected]
+    assert expansion.config_texts() == [config_text(config) for _, config, _ in expected]
+    for setting, text in zip(runs, expansion.config_texts(), strict=True):
+        ((key, value),) = setting.items()
+        assert f'"{key.removeprefix("tracker.")}":{value!r}' in text
+
+
 def test_templates_kept_for_the_process_follow_the_base_and_the_path(
     write_study: Callable[..., Path],
 ) -> None:

@@ -340,10 +340,11 @@ class QuickRuns:
 
     @functools.cached_property
     def contiguous(self) -> bool:
-        """Whether the block's runs are consecutive runs of the study (one path, or the
-        study's only quick block): its columns then go into the study's by slicing."""
+        """Whether the block's runs are consecutive runs of the study, in order (one path,
+        one set of varied keys): its columns then go into the study's by slicing. Runs in
+        groups of other varied keys (a list design) are in the block group by group."""
         rows = self.rows
-        return not rows or rows[-1] - rows[0] == len(rows) - 1
+        return not rows or rows == list(range(rows[0], rows[0] + len(rows)))
 
     def shifted(self, offset: int) -> QuickRuns:
         """The block with its runs' indices moved by ``offset`` (a chunk's first run)."""

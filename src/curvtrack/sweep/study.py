@@ -317,24 +317,24 @@ class QuickRuns:
 
     @functools.cached_property
     def texts(self) -> list[str]:
-        """Each run's :meth:`config_text`: the template's text with the run's tracker
-        section, joined once (the run id hashes it, and the table's ``config`` is it)."""
+        """Each run's config text, ``json.dumps(self.config(j), sort_keys=True,
+        separators=(",", ":"))``, made from the pre-serialised rest: joined once, for the
+        run id (its hash) and for the table's ``config``."""
         texts: list[str] = []
         start = 0
-        head, tail = self.template.head_text, self.template.tail
         for stop, varied in self.groups:
             columns = (
                 self.tracker  # one group: all of it
                 if start == 0 and stop == len(self.rows)
                 else {key: values[start:stop] for key, values in self.tracker.items()}
             )
-            texts.extend(self.template.texts(columns, varied, head=head, tail=tail))
+            texts.extend(self.template.texts(columns, varied))
             start = stop
         return texts
 
     @functools.cached_property
     def run_ids(self) -> list[str]:
-        """Each run's ``run_id``: the hash of :meth:`config_text`."""
+        """Each run's ``run_id``: the hash of its text (:attr:`texts`)."""
         sha256 = hashlib.sha256
         return [digest.hexdigest()[:16] for digest in map(sha256, map(str.encode, self.texts))]
 
@@ -364,11 +364,6 @@ class QuickRuns:
         """The resolved config of the block's run ``j``."""
         tracker = {key: column[j] for key, column in self.tracker.items()}
         return {**self.template.resolved, "tracker": tracker}
-
-    def config_text(self, j: int) -> str:
-        """``json.dumps(self.config(j), sort_keys=True, separators=(",", ":"))``, the text
-        its ``run_id`` hashes, made from the pre-serialised rest."""
-        return self.texts[j]
 
 
 _TRACKER_PREFIX = "tracker."
@@ -502,18 +497,13 @@ class _Template:
             path=path_name, template=self, rows=rows, tracker=tracker, groups=tuple(kept)
         )
 
-    def texts(
-        self,
-        columns: Mapping[str, list[Any]],
-        varied: Sequence[str],
-        *,
-        head: str = "",
-        tail: str = "",
-    ) -> list[str]:
-        """The tracker section's compact, key-sorted JSON of each run, between ``head``
-        and ``tail``: the fixed text between the varied values, joined with each run's
-        values (``json.dumps`` writes a float as its ``repr``, an int as its ``str``)."""
-        segments = [head + "{"]  # the fixed text before each varied value, and after the last
+    def texts(self, columns: Mapping[str, list[Any]], varied: Sequence[str]) -> list[str]:
+        """The config text of each run: the resolved config with the run's tracker values,
+        compact, key-sorted JSON. The fixed text between the varied values (the rest of
+        the config before and after them included), joined with each run's values
+        (``json.dumps`` writes a float as its ``repr``, an int as its ``str``)."""
+        # The fixed text before each varied value, and after the last.
+        segments = [self.head_text + "{"]
         fields: list[list[str]] = []
         for n, key in enumerate(sorted(columns)):
             entry = ("," if n else "") + config_text(key) + ":"
@@ -530,7 +520,7 @@ class _Template:
                 segments.append("")
             else:
                 segments[-1] += entry + config_text(self.tracker[key])
-        segments[-1] += "}" + tail
+        segments[-1] += "}" + self.tail
         if not fields:
             return segments * len(next(iter(columns.values()), []))
         interleaved: list[Any] = [itertools.repeat(segments[0])]

@@ -49,7 +49,7 @@ class PolynomialPath(DesiredPath):
     ) -> tuple[float, float, float, float, float, float, float, float]:
         # Horner's rule written out for each derivative (the same sums as ``_horner``): the
         # tracker asks for derivatives several times a step, and four calls cost more than
-        # the arithmetic.
+        # the arithmetic. ``point`` and ``_speed`` are not asked in a step.
         s = self.sigma
         x = s * u
         h0, h1, h2, h3 = self._horner
@@ -66,19 +66,12 @@ class PolynomialPath(DesiredPath):
 
     def point(self, u: float) -> tuple[float, float]:
         x = self.sigma * u
-        y = 0.0
-        for c in self._horner[0]:
-            y = y * x + c
-        return x, y
+        return x, _horner(self._horner[0], x)
 
     def _speed(self, u: float) -> float:
         # The base class's hypot of (x', y'), with y' alone evaluated.
         s = self.sigma
-        x = s * u
-        y1 = 0.0
-        for c in self._horner[1]:
-            y1 = y1 * x + c
-        return math.hypot(s, s * y1)
+        return math.hypot(s, s * _horner(self._horner[1], s * u))
 
     @property
     def x_range(self) -> tuple[float, float]:

@@ -40,6 +40,10 @@ def test_bench_quick_writes_every_figure(tmp_path: Path) -> None:
     memory = result["peak_memory_mb"]
     assert {"parent", "parent_one_run", "per_run_kb", "largest_worker", "runs"} <= set(memory)
     assert memory["largest_worker"] == 0  # tracker values only: no worker processes
+    machine = result["machine"]
+    for when in ("before", "after"):
+        assert set(machine[when]) == {"one_process_ms", "two_processes_ms"}
+        assert all(ms > 0 for ms in machine[when].values())
 
 
 def test_the_lockstep_prototype_runs_and_agrees_with_the_reference(tmp_path: Path) -> None:

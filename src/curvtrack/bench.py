@@ -119,6 +119,44 @@ def _sweep_memory(base: Path, runs: int, folder: Path) -> dict[str, Any]:
     }
 
 
+#: A fixed pure-Python workload, the same on every commit: its time measures the machine,
+#: not curvtrack (the machine is shared, and its speed moves by half and more).
+_CALIBRATION = """
+import statistics, time
+def work():
+    acc = 0.0
+    for k in range(200_000):
+        acc += k * 0.5
+    return acc
+times = []
+for _ in range(5):
+    start = time.perf_counter()
+    work()
+    times.append(time.perf_counter() - start)
+print(1e3 * statistics.median(times))
+"""
+
+
+def _machine_speed() -> dict[str, Any]:
+    """The calibration workload's time (ms, the median of five) in one process, and in two
+    processes at once (one a core; the slower's), so that a figure measured in a slow
+    spell of either core can be told from a slower commit."""
+
+    def start() -> subprocess.Popen[str]:
+        command = [sys.executable, "-c", _CALIBRATION]
+        return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+
+    def read(process: subprocess.Popen[str]) -> float:
+        out, _ = process.communicate()
+        if process.returncode != 0:
+            raise RuntimeError(f"the calibration process failed ({process.returncode=})")
+        return float(out.strip())
+
+    alone = read(start())
+    pair = [start(), start()]
+    return {"one_process_ms": alone, "two_processes_ms": max(read(p) for p in pair)}
+
+
 def _fixed_cost(runs: list[int], seconds: list[float]) -> tuple[float, float]:
     """A sweep's cost as ``fixed + per_run * runs``: ``per_run`` from the largest sweep,
     ``fixed`` what the smallest took beyond its runs at that rate (a fit through three
@@ -155,6 +193,11 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     arm, path, st = setup.mechanism, setup.path, setup.settings
     assert isinstance(arm, RRArm)
     result: dict[str, Any] = {"cpu_count": os.cpu_count(), "quick": quick}
+    machine = {
+        "workload": "a pure-Python loop of 200,000 float additions",
+        "before": _machine_speed(),
+    }
+    result["machine"] = machine
 
     def reference() -> None:
         track(arm, path, st, setup.lam0, setup.mu0)
@@ -239,6 +282,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
             _median_time(lambda r=rows, p=line: fast.fast_summaries(arm, p, r), 5) / 200
         )
     ratios = [t / per_length[0] for t in per_length]
+    machine["after"] = _machine_speed()
     result["path_length_scaling"] = {
         "lengths": [1, 4, 16],
         "seconds_per_run": per_length,
@@ -284,6 +328,12 @@ def format_bench(result: dict[str, Any]) -> str:
         "path length 1x, 4x, 16x: "
         + ", ".join(f"{1e6 * t:.1f} us" for t in pl["seconds_per_run"])
         + f" per run ({pl['shape']})",
+        f"machine speed ({result['machine']['workload']}, ms; one process / two at once): "
+        + ", ".join(
+            f"{when} {result['machine'][when]['one_process_ms']:.1f} / "
+            f"{result['machine'][when]['two_processes_ms']:.1f}"
+            for when in ("before", "after")
+        ),
     ]
     return "\n".join(lines)
 

@@ -121,11 +121,12 @@ def _sweep_memory(base: Path, runs: int, folder: Path) -> dict[str, Any]:
 
 #: A fixed pure-Python workload, the same on every commit: its time measures the machine,
 #: not curvtrack (the machine is shared, and its speed moves by half and more).
-_CALIBRATION = """
+_CALIBRATION_ADDITIONS = 200_000
+_CALIBRATION = f"""
 import statistics, time
 def work():
     acc = 0.0
-    for k in range(200_000):
+    for k in range({_CALIBRATION_ADDITIONS}):
         acc += k * 0.5
     return acc
 times = []
@@ -194,7 +195,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     assert isinstance(arm, RRArm)
     result: dict[str, Any] = {"cpu_count": os.cpu_count(), "quick": quick}
     machine = {
-        "workload": "a pure-Python loop of 200,000 float additions",
+        "workload": f"a pure-Python loop of {_CALIBRATION_ADDITIONS:,} float additions",
         "before": _machine_speed(),
     }
     result["machine"] = machine

@@ -3,19 +3,33 @@
 from __future__ import annotations
 
 import json
+import os
+import platform
+import sys
 from pathlib import Path
 
+import numba
 import pytest
 
 from curvtrack.cli import main
 
 
-def test_bench_quick_writes_every_figure(tmp_path: Path) -> None:
+def test_bench_quick_writes_every_figure(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
     result = json.loads(out.read_text())
     assert result["quick"] is True
     assert result["cpu_count"] >= 1
+    # The interpreter behind the virtual environment, not the environment's link to it.
+    python = result["python"]
+    assert python["executable"] == os.path.realpath(sys.executable)
+    assert python["version"] == platform.python_version()
+    assert python["build"] == sys.version
+    assert python["numba"] == numba.__version__
+    assert f"python: CPython {python['version']} at {python['executable']} " in printed
     assert set(result["one_run_ms"]) == {"reference", "fast"}
     assert {"paper", "waypoints", "runs"} <= set(result["sweep_runs_per_s"])
     assert len(result["scaling_runs"]["runs_per_s"]) == 3
@@ -50,7 +64,6 @@ def test_the_lockstep_prototype_runs_and_agrees_with_the_reference(tmp_path: Pat
     """The measured alternative to compiling (README, Speed): it runs, and on the settings
     it checks it takes the reference's steps and corrections (no time is asserted)."""
     import subprocess
-    import sys
 
     script = Path(__file__).parents[1] / "benchmarks" / "lockstep.py"
     out = tmp_path / "lockstep.json"

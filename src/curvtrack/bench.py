@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import platform
 import statistics
 import subprocess
 import sys
@@ -158,6 +159,24 @@ def _machine_speed() -> dict[str, Any]:
     return {"one_process_ms": alone, "two_processes_ms": max(read(p) for p in pair)}
 
 
+def _interpreter() -> dict[str, str]:
+    """The interpreter that measured the figures, and the versions of the libraries the
+    figures run on: the interpreter's build moves the pure-Python figures as much as a
+    slow spell of the machine does (the README's Speed section compares two builds).
+    ``executable``: the interpreter behind a virtual environment's link."""
+    import numba
+    import numpy
+
+    return {
+        "implementation": platform.python_implementation(),
+        "version": platform.python_version(),
+        "build": sys.version,
+        "executable": os.path.realpath(sys.executable),
+        "numpy": numpy.__version__,
+        "numba": numba.__version__,
+    }
+
+
 def _fixed_cost(runs: list[int], seconds: list[float]) -> tuple[float, float]:
     """A sweep's cost as ``fixed + per_run * runs``: ``per_run`` from the largest sweep,
     ``fixed`` what the smallest took beyond its runs at that rate (a fit through three
@@ -193,7 +212,11 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     setup = build_run(load_track_config(base))
     arm, path, st = setup.mechanism, setup.path, setup.settings
     assert isinstance(arm, RRArm)
-    result: dict[str, Any] = {"cpu_count": os.cpu_count(), "quick": quick}
+    result: dict[str, Any] = {
+        "cpu_count": os.cpu_count(),
+        "quick": quick,
+        "python": _interpreter(),
+    }
     machine = {
         "workload": f"a pure-Python loop of {_CALIBRATION_ADDITIONS:,} float additions",
         "before": _machine_speed(),
@@ -300,9 +323,12 @@ def format_bench(result: dict[str, Any]) -> str:
     loop = result["shell_loop_1000"]
     pl = result["path_length_scaling"]
     mem = result["peak_memory_mb"]
+    py = result["python"]
     lines = [
         f"cpu count: {result['cpu_count']}"
         + ("  (quick mode: smaller samples)" if result["quick"] else ""),
+        f"python: {py['implementation']} {py['version']} at {py['executable']} "
+        f"(numpy {py['numpy']}, numba {py['numba']})",
         f"one run of the paper's example: reference {one['reference']:.3f} ms, "
         f"fast {one['fast']:.3f} ms",
         f"sweep of {sw['runs']} random runs, end to end as `curvtrack sweep` runs it: "

@@ -115,6 +115,17 @@ def test_list_design_takes_explicit_runs() -> None:
         ("p", 3, r"parameters\.p: must be a list of values or a range"),
         ("p", [1, [2]], r"values must be finite numbers or strings"),
         ("p", {"low": 1, "high": 2, "step": -1}, r"`step > 0` must hold"),
+        (
+            "p",
+            {"low": 1000, "high": 5000, "int": True, "step": 0.5},
+            r"parameters\.p: an integer range \(`int: true`\) needs whole-number `low`, "
+            r"`high` and `step`, but got \(low=1000\.0, high=5000\.0, step=0\.5\)",
+        ),
+        (
+            "p",
+            {"low": 0.5, "high": 5000, "int": True, "log": True},
+            r"an integer range .* but got \(low=0\.5, high=5000\.0, step=None\)",
+        ),
     ],
 )
 def test_bad_parameters(name: str, spec: object, message: str) -> None:
@@ -123,7 +134,10 @@ def test_bad_parameters(name: str, spec: object, message: str) -> None:
 
 
 def test_grid_needs_num_or_step() -> None:
-    with pytest.raises(StudyError, match=r"a grid needs `num` or `step`"):
+    with pytest.raises(
+        StudyError,
+        match=r"a grid needs `num` or `step` for a range, but got neither \(low=1\.0, high=2\.0\)$",
+    ):
         GridDesign().points([parse_parameter("p", {"low": 1, "high": 2})])
 
 
@@ -133,6 +147,11 @@ def test_grid_needs_num_or_step() -> None:
         ({"type": "factorial"}, r"design\.type: unknown design 'factorial'; valid types: grid"),
         ({"type": "sobol", "samples": "many"}, r"design\.samples: must be an integer"),
         ({"type": "sobol", "samples": 0}, r"`samples >= 1` must hold"),
+        (
+            {"type": "random", "samples": 3, "seed": -1},
+            r"design\.seed: `seed >= 0` must hold, but got seed=-1",
+        ),
+        ({"type": "sobol", "samples": 4, "seed": -2}, r"design\.seed: `seed >= 0` must hold"),
         ({"type": "grid", "samples": 4}, r"unknown key 'samples' for type grid"),
         ({"type": "list", "runs": []}, r"a list design needs at least one run"),
         ({"type": "list", "runs": [1]}, r"design\.runs: must be a list of mappings"),
@@ -163,7 +182,7 @@ def _one_value(p: Range, u: float) -> float | int:
         Range(name="b", low=1e-4, high=1e-2, log=True),
         Range(name="c", low=1.0, high=9.0, step=0.5),
         Range(name="d", low=20.0, high=400.0, integer=True),
-        Range(name="e", low=0.0, high=1.0, step=0.25, integer=True),
+        Range(name="e", low=0.0, high=12.0, step=3.0, integer=True),
         Range(name="f", low=0.1, high=0.1),
     ],
     ids=lambda p: p.name,

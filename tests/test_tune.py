@@ -10,6 +10,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -84,6 +85,12 @@ def test_constraints_are_hard_limits() -> None:
         ({"aggregate": "median"}, r"tune\.aggregate: must be worst, mean or quantile:Q"),
         ({"aggregate": "quantile:1.5"}, r"the quantile must be in \[0, 1\]"),
         ({"trials": 0}, r"tune\.trials: must be a whole number >= 1"),
+        (
+            {"sampler": {"type": "tpe", "seed": -1}},
+            r"tune\.sampler\.seed: `0 <= seed <= 2\*\*32 - 1` must hold, but got seed=-1$",
+        ),
+        ({"sampler": {"type": "random", "seed": 2**32}}, r"but got seed=4294967296$"),
+        ({"sampler": {"type": "tpe", "seed": 1.5}}, r"tune\.sampler\.seed: must be an integer"),
         ({"budget": 3}, r"tune: unknown key 'budget'; valid keys: objectives"),
         (
             {"objectives": [{"metric": "steps", "direction": "down"}]},
@@ -361,6 +368,10 @@ def test_autotune_a_path_config(tmp_path: Path, capsys: pytest.CaptureFixture[st
             "must be a positive finite number",
         ),
         (["autotune", "{configs}/nope.yaml", "--max-error", "5"], "no such file"),
+        (
+            ["autotune", "{configs}/paths/sine.yaml", "--max-error", "5", "--seed", "-1"],
+            "--seed: `0 <= seed <= 2**32 - 1` must hold, but got seed=-1",
+        ),
         (["tune", "{configs}/paper_table1.yaml"], "unknown key"),
     ],
 )
@@ -370,6 +381,114 @@ def test_bad_tune_commands_exit_2(
     assert main([a.format(configs=CONFIGS) for a in args]) == 2
     err = capsys.readouterr().err
     assert message in err.splitlines()[-1]
+
+
+@pytest.mark.parametrize(
+    ("sampler", "message"),
+    [
+        # Optuna would take these and fail at the first trial's ask, a trial left running.
+        (
+            {"type": "tpe", "n_startup_trials": "ten"},
+            r"^tune\.sampler\.n_startup_trials: must be int for tpe, but got 'ten'$",
+        ),
+        ({"type": "nsga2", "population_size": 40.5}, r"population_size: must be int for nsga2"),
+        ({"type": "qmc", "scramble": "yes"}, r"tune\.sampler\.scramble: must be bool for qmc"),
+        ({"type": "cmaes", "n_startup_trials": True}, r"n_startup_trials: must be int for cmaes"),
+        (
+            {"type": "tpe", "n_start": 5},
+            r"^tune\.sampler: unknown option 'n_start' for tpe; valid options: .*n_startup_trials",
+        ),
+        # Optuna's own checks of the values (ValueError), in one line.
+        (
+            {"type": "nsga2", "population_size": 1},
+            r"^tune\.sampler: bad option for nsga2: .*population_size.* greater than or equal to 2",
+        ),
+        ({"type": "qmc", "qmc_type": "nope"}, r"^tune\.sampler: bad option for qmc: "),
+    ],
+)
+def test_bad_sampler_options_are_one_line_errors_before_any_trial(
+    sampler: dict[str, object], message: str
+) -> None:
+    from curvtrack.tune.samplers import make_sampler
+
+    spec = parse_tune({"sampler": sampler}).sampler
+    with pytest.raises(StudyError, match=message) as info:
+        make_sampler(spec)
+    assert "\n" not in str(info.value)
+
+
+def test_sampler_defaults_and_options_reach_optuna() -> None:
+    from curvtrack.tune.samplers import make_sampler
+
+    tpe = make_sampler(parse_tune({"sampler": {"type": "tpe", "n_startup_trials": 3}}).sampler)
+    assert tpe._n_startup_trials == 3
+    assert tpe._multivariate is True  # curvtrack's default for tpe
+    own = make_sampler(parse_tune({"sampler": {"type": "tpe", "multivariate": False}}).sampler)
+    assert own._multivariate is False
+
+
+@pytest.mark.parametrize(
+    ("storage", "message"),
+    [
+        ("foo://bar", r"cannot open 'foo://bar' as an Optuna storage: "),
+        ("sqlite:////no/such/folder/x.db", r"unable to open database file"),
+        ("{tmp}/garbage.txt", r"garbage\.txt' as an Optuna storage: "),
+    ],
+)
+def test_a_storage_that_cannot_be_opened_is_a_one_line_error(
+    storage: str,
+    message: str,
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    (tmp_path / "garbage.txt").write_text("not a journal\n")
+    study = tuned(write_study, "tune: {{trials: 2}}\n")
+    args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
+    assert main([*args, "--storage", storage.format(tmp=tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("curvtrack: error: --storage: cannot open ")
+    assert re.search(message, err)
+
+
+def test_resuming_with_a_parameter_of_another_kind_is_refused_before_any_trial(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import optuna
+
+    out = tmp_path / "o"
+    first = tuned(write_study, "tune: {{trials: 2, sampler: {{type: random, seed: 1}}}}\n")
+    assert main(["tune", str(first), "--out", str(out), "--no-plot"]) == 0
+    changed = first.with_name("changed.yaml")
+    changed.write_text(
+        first.read_text().replace(
+            "tracker.theta_gain: {low: 0.1, high: 1.0}", "tracker.theta_gain: [0.3, 0.5]"
+        )
+    )
+    assert "[0.3, 0.5]" in changed.read_text()
+    capsys.readouterr()
+    assert main(["tune", str(changed), "--out", str(out), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "parameters.tracker.theta_gain: the stored study 't' has it as FloatDistribution(" in err
+    assert "but the study file gives CategoricalDistribution(choices=(0.3, 0.5))" in err
+    # No trial was started, so none is left running in the journal.
+    storage = engine_module.open_storage(None, out)
+    trials = optuna.load_study(study_name="t", storage=storage).get_trials()
+    assert len(trials) == 2
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+
+
+def test_worker_seeds_stay_within_optunas_range(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """Each worker seeds its sampler at the study's seed plus its index, wrapped to 32 bits."""
+    study = tuned(write_study, "tune: {{trials: 2, sampler: {{type: random, seed: 4294967295}}}}\n")
+    tuner = engine_module.Tuner(load_study(study), out=tmp_path / "o")
+    sampler = tuner.optuna_study(seed_offset=2).sampler
+    # 4294967295 + 2 wraps to 1: the sampler draws what a generator seeded with 1 draws.
+    assert sampler._rng.rng.random() == np.random.RandomState(1).random()
 
 
 @pytest.mark.parametrize("sampler", ["tpe", "nsga2", "cmaes", "random", "qmc"])

@@ -93,6 +93,14 @@ class Range:
                 raise StudyError(f"{where}: give `num` or `step`, not both")
             if self.log:
                 raise StudyError(f"{where}: `step` cannot be used with `log: true`")
+        if self.integer and not all(
+            v is None or float(v).is_integer() for v in (low, high, self.step)
+        ):
+            # Else the ends and the step are rounded (an Optuna range would truncate them).
+            raise StudyError(
+                f"{where}: an integer range (`int: true`) needs whole-number `low`, `high` "
+                f"and `step`, but got ({low=}, {high=}, step={self.step})"
+            )
 
     def _cast(self, value: float) -> Value:
         if self.integer:
@@ -110,7 +118,7 @@ class Range:
         else:
             raise StudyError(
                 f"parameters.{self.name}: a grid needs `num` or `step` for a range, "
-                f"but got neither ({self.low=}, {self.high=})"
+                f"but got neither (low={self.low}, high={self.high})"
             )
         out: list[Value] = []
         for v in values:
@@ -360,6 +368,9 @@ def parse_design(spec: Any) -> Design:
             raise StudyError(f"design.{key}: must be an integer, but got {value!r}")
     assert isinstance(samples, int)
     assert isinstance(seed, int)
+    if seed < 0:
+        # numpy's generators take non-negative seeds only.
+        raise StudyError(f"design.seed: `seed >= 0` must hold, but got seed={seed}")
     if kind == "random":
         return RandomDesign(samples=samples, seed_value=seed)
     return QMCDesign(samples=samples, seed_value=seed, method=kind)

@@ -530,11 +530,13 @@ class _Template:
         return list(map("".join, zip(*interleaved, strict=False)))
 
 
-def _load_yaml(source: Path) -> tuple[Any, str]:
+def load_yaml(source: Path, kind: str = "study file") -> tuple[Any, str]:
+    """The data and the text of the YAML file ``source``; a missing, unreadable or
+    malformed file is a one-line error that names it (a ``kind``) and the line."""
     try:
         text = source.read_text()
     except FileNotFoundError:
-        raise StudyError(f"{source}: no such study file") from None
+        raise StudyError(f"{source}: no such {kind}") from None
     except OSError as exc:
         raise StudyError(f"{source}: cannot read: {exc.strerror}") from None
     try:
@@ -550,7 +552,7 @@ def _load_yaml(source: Path) -> tuple[Any, str]:
 def load_study(source: str | Path) -> Study:
     """Read and validate a study file; raise :class:`StudyError` with a one-line message."""
     source = Path(source)
-    data, text = _load_yaml(source)
+    data, text = load_yaml(source)
     if data is None:
         raise StudyError(f"{source}: the study file is empty")
     if not isinstance(data, Mapping):

@@ -9,10 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from curvtrack.sweep.designs import StudyError
-from curvtrack.sweep.study import Study, study_from_dict
+from curvtrack.sweep.study import Study, load_yaml, study_from_dict
+from curvtrack.tune.spec import check_sampler_seed
 
 __all__ = ["AUTOTUNE_RANGES", "MIN_COVERAGE", "autotune_study"]
 
@@ -43,12 +42,8 @@ def autotune_study(
     source = Path(source)
     if not max_error > 0:
         raise StudyError(f"--max-error: `max_error > 0` must hold, but got {max_error}")
-    try:
-        data = yaml.safe_load(source.read_text())
-    except FileNotFoundError:
-        raise StudyError(f"{source}: no such file") from None
-    except yaml.YAMLError as exc:
-        raise StudyError(f"{source}: malformed YAML: {exc}".splitlines()[0]) from None
+    check_sampler_seed(seed, "--seed")
+    data, _ = load_yaml(source, "file")
     parameters = {}
     for key, spec in AUTOTUNE_RANGES.items():
         spec = dict(spec)

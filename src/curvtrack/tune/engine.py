@@ -28,7 +28,7 @@ from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import Study, run_id_of
 from curvtrack.sweep.worker import run_batch
 from curvtrack.tune.samplers import make_sampler
-from curvtrack.tune.spec import Aggregate, TuneSpec, parse_tune
+from curvtrack.tune.spec import MAX_SAMPLER_SEED, Aggregate, TuneSpec, parse_tune
 
 if TYPE_CHECKING:
     import optuna
@@ -204,17 +204,30 @@ class Tuner:
         if sampler_spec.seed is not None and seed_offset:
             from dataclasses import replace
 
-            sampler_spec = replace(sampler_spec, seed=sampler_spec.seed + seed_offset)
+            # Within Optuna's 32-bit seeds, whatever the study's seed.
+            seed = (sampler_spec.seed + seed_offset) % (MAX_SAMPLER_SEED + 1)
+            sampler_spec = replace(sampler_spec, seed=seed)
         directions: list[Literal["minimize", "maximize"]] = [
             "minimize" if o.direction == "minimize" else "maximize" for o in self.spec.objectives
         ]
-        study = optuna.create_study(
-            storage=open_storage(self.storage_arg, self.out),
-            sampler=make_sampler(sampler_spec),
-            study_name=self.study.name,
-            directions=directions,
-            load_if_exists=True,
-        )
+        sampler = make_sampler(sampler_spec)
+        from sqlalchemy.exc import SQLAlchemyError
+
+        try:
+            study = optuna.create_study(
+                storage=open_storage(self.storage_arg, self.out),
+                sampler=sampler,
+                study_name=self.study.name,
+                directions=directions,
+                load_if_exists=True,
+            )
+        except (ImportError, ValueError, SQLAlchemyError) as exc:
+            # A URL of an unknown database, an unreachable one, a file that is no journal.
+            where = self.storage_arg or str(self.out / JOURNAL_FILE)
+            message = " ".join(str(exc).split("\n")[0].split())
+            raise StudyError(
+                f"--storage: cannot open {where!r} as an Optuna storage: {message}"
+            ) from None
         stored = [d.name.lower() for d in study.directions]
         if stored != directions:
             raise StudyError(
@@ -222,7 +235,31 @@ class Tuner:
                 f"{stored}, but the study file asks for {directions}; use another --out or "
                 "--storage"
             )
+        self._check_stored_distributions(study)
         return study
+
+    def _check_stored_distributions(self, study: optuna.Study) -> None:
+        """A parameter whose kind changed since the stored trials (a range become a list,
+        a list's values changed, a range become log-scaled) is a one-line error before any
+        trial starts: Optuna would refuse it only inside ``ask``, with a trial left running."""
+        from optuna.distributions import check_distribution_compatibility
+
+        unchecked = dict(self.dists)
+        for trial in study.get_trials(deepcopy=False):
+            for name, stored in trial.distributions.items():
+                if name not in unchecked:
+                    continue
+                given = unchecked.pop(name)
+                try:
+                    check_distribution_compatibility(stored, given)
+                except ValueError as exc:
+                    raise StudyError(
+                        f"parameters.{name}: the stored study {self.study.name!r} has it as "
+                        f"{stored}, but the study file gives {given} ({exc}); use another "
+                        "--out or --storage"
+                    ) from None
+            if not unchecked:
+                return
 
     def run(self, trials: int, *, seed_offset: int = 0, progress: bool = False) -> int:
         """Ask, run and tell ``trials`` more trials in batches; return how many were told."""

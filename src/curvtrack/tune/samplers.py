@@ -1,9 +1,9 @@
-"""Optuna samplers by name: one small builder per sampler type."""
+"""Optuna samplers by name: each a sampler class and the defaults curvtrack gives it."""
 
 from __future__ import annotations
 
+import inspect
 import warnings
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from curvtrack.sweep.designs import StudyError
@@ -14,74 +14,73 @@ if TYPE_CHECKING:
 
 __all__ = ["make_sampler"]
 
-
-def _tpe(seed: int | None, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
-    import optuna
-
+#: Each sampler type's class in ``optuna.samplers`` and the options curvtrack sets unless
+#: the study does.
+_SAMPLERS: dict[str, tuple[str, dict[str, Any]]] = {
     # multivariate TPE models the parameters jointly, which the tracker's limits need.
-    options.setdefault("multivariate", True)
-    return optuna.samplers.TPESampler(seed=seed, **options)
-
-
-def _nsga2(seed: int | None, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
-    import optuna
-
-    return optuna.samplers.NSGAIISampler(seed=seed, **options)
-
-
-def _gp(seed: int | None, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
-    import importlib.util
-
-    import optuna
-
-    if importlib.util.find_spec("torch") is None:
-        raise StudyError(
-            "tune.sampler.type: gp needs PyTorch, which is not installed; "
-            "install it with pip install 'curvtrack[gp]', or use tpe"
-        )
+    "tpe": ("TPESampler", {"multivariate": True}),
+    "nsga2": ("NSGAIISampler", {}),
     # The tracker is deterministic: no observation noise to model.
-    options.setdefault("deterministic_objective", True)
-    return optuna.samplers.GPSampler(seed=seed, **options)
-
-
-def _cmaes(seed: int | None, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
-    import optuna
-
-    return optuna.samplers.CmaEsSampler(seed=seed, **options)
-
-
-def _random(seed: int | None, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
-    import optuna
-
-    return optuna.samplers.RandomSampler(seed=seed, **options)
-
-
-def _qmc(seed: int | None, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
-    import optuna
-
-    options.setdefault("scramble", True)
-    return optuna.samplers.QMCSampler(seed=seed, **options)
-
-
-_BUILDERS: dict[str, Callable[[int | None, dict[str, Any]], optuna.samplers.BaseSampler]] = {
-    "tpe": _tpe,
-    "nsga2": _nsga2,
-    "gp": _gp,
-    "cmaes": _cmaes,
-    "random": _random,
-    "qmc": _qmc,
+    "gp": ("GPSampler", {"deterministic_objective": True}),
+    "cmaes": ("CmaEsSampler", {}),
+    "random": ("RandomSampler", {}),
+    "qmc": ("QMCSampler", {"scramble": True}),
 }
+
+#: The types an option annotated with these names takes (Optuna's annotations are strings).
+_SIMPLE_TYPES: dict[str, tuple[type, ...]] = {
+    "bool": (bool,),
+    "int": (int,),
+    "float": (int, float),
+    "str": (str,),
+    "None": (type(None),),
+}
+
+
+def _check_options(cls: type, kind: str, options: dict[str, Any]) -> None:
+    """Unknown options, and options of a plain type (numbers, flags, names) given a value of
+    another, are one-line errors here: Optuna takes some of them without a check and fails
+    only when it first uses them, inside a trial."""
+    parameters = {k: p for k, p in inspect.signature(cls).parameters.items() if k != "seed"}
+    for key, value in options.items():
+        if key not in parameters:
+            raise StudyError(
+                f"tune.sampler: unknown option {key!r} for {kind}; "
+                f"valid options: {', '.join(parameters)}"
+            )
+        annotation = parameters[key].annotation
+        parts = [p.strip() for p in annotation.split("|")] if isinstance(annotation, str) else []
+        if not parts or not all(p in _SIMPLE_TYPES for p in parts):
+            continue  # a callable, another sampler and the like: the constructor checks it
+        allowed = tuple(t for p in parts for t in _SIMPLE_TYPES[p])
+        if not isinstance(value, allowed) or (isinstance(value, bool) and bool not in allowed):
+            raise StudyError(
+                f"tune.sampler.{key}: must be {annotation} for {kind}, but got {value!r}"
+            )
 
 
 def make_sampler(spec: SamplerSpec) -> optuna.samplers.BaseSampler:
     """The sampler of a ``tune.sampler`` section; bad options are one-line errors."""
     import optuna
 
-    builder = _BUILDERS[spec.type]
+    if spec.type == "gp":
+        import importlib.util
+
+        if importlib.util.find_spec("torch") is None:
+            raise StudyError(
+                "tune.sampler.type: gp needs PyTorch, which is not installed; "
+                "install it with pip install 'curvtrack[gp]', or use tpe"
+            )
+    class_name, defaults = _SAMPLERS[spec.type]
+    cls = getattr(optuna.samplers, class_name)
+    options = {**defaults, **(spec.options or {})}
+    _check_options(cls, spec.type, options)
     with warnings.catch_warnings():
         # Several samplers are marked experimental; using them is the user's explicit choice.
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         try:
-            return builder(spec.seed, dict(spec.options or {}))
-        except TypeError as exc:
-            raise StudyError(f"tune.sampler: bad option for {spec.type}: {exc}") from None
+            sampler: optuna.samplers.BaseSampler = cls(seed=spec.seed, **options)
+        except (TypeError, ValueError) as exc:
+            message = " ".join(str(exc).split())
+            raise StudyError(f"tune.sampler: bad option for {spec.type}: {message}") from None
+    return sampler

@@ -126,6 +126,18 @@ class TuneSpec:
         return len(self.objectives) > 1
 
 
+#: Optuna's samplers seed numpy's legacy generator, which takes 32-bit seeds only.
+MAX_SAMPLER_SEED = 2**32 - 1
+
+
+def check_sampler_seed(seed: object, where: str) -> None:
+    """A sampler's seed is a whole number in ``[0, 2**32 - 1]``; else a one-line error."""
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise StudyError(f"{where}: must be an integer, but got {seed!r}")
+    if not 0 <= seed <= MAX_SAMPLER_SEED:
+        raise StudyError(f"{where}: `0 <= seed <= 2**32 - 1` must hold, but got seed={seed}")
+
+
 def parse_constraint(text: object, where: str) -> Constraint:
     if not isinstance(text, str):
         raise StudyError(
@@ -217,8 +229,8 @@ def parse_tune(data: object) -> TuneSpec:
             "objectives are given; use tpe, nsga2, gp, random or qmc"
         )
     seed = raw_sampler.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise StudyError(f"tune.sampler.seed: must be an integer, but got {seed!r}")
+    if seed is not None:
+        check_sampler_seed(seed, "tune.sampler.seed")
     options = {k: v for k, v in raw_sampler.items() if k not in ("type", "seed")}
 
     trials = data.get("trials", 100)

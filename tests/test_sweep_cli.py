@@ -112,6 +112,26 @@ def test_compare_draws_an_overlay(small_study: Path, tmp_path: Path) -> None:
         (["compare", "CONFIG"], r"compare needs two or more runs"),
         (["compare", "{out}@zzzz", "{table1}"], r"no run with an id starting 'zzzz'"),
         (["compare", "{tmp}@abc", "{table1}"], r"no study results at"),
+        (
+            ["compare", "{tmp}/garbled@abc", "{table1}"],
+            r"garbled@abc: cannot read study results from .*garbled/results\.parquet: .*Parquet",
+        ),
+        (
+            ["compare", "{table1}", "{table1}", "--out", "{tmp}/cmp.xyz"],
+            r"--out: the figure file needs a suffix of a format matplotlib writes "
+            r"\(.*pdf, .*png, .*svg.*\), but got '.*cmp\.xyz'$",
+        ),
+        (
+            ["compare", "{table1}", "{table1}", "--out", "{tmp}"],
+            r"--out: '.*' is a folder; name a file, e\.g\. .*compare\.png$",
+        ),
+        # Several runs are named at once: the message says which one is at fault.
+        (["compare", "{sine}", "{table1}"], r"error: .*paths/sine\.yaml: mechanism: required key"),
+        (
+            ["compare", "{table1}", "{off_path}"],
+            r"error: .*off_path\.yaml: mechanism: the initial pose lambda0_deg=0\.0, "
+            r"mu0_deg=20\.0 puts C at .* mm from the path, more than",
+        ),
         (["sweep", "{tmp}/missing.yaml"], r"missing\.yaml: no such study file"),
         (["sweep", "{study}", "--workers", "0"], r"--workers: must be at least 1"),
     ],
@@ -129,11 +149,18 @@ def test_bad_sweep_and_compare_arguments(
             main(["sweep", str(small_study), "--out", str(out), "--no-plot", "--workers", "1"]) == 0
         )
         capsys.readouterr()
+    (tmp_path / "garbled").mkdir()
+    (tmp_path / "garbled" / "results.parquet").write_bytes(b"not a table")
+    off_path = yaml.safe_load((CONFIGS / "paper_table1.yaml").read_text())
+    off_path["mechanism"]["lambda0_deg"] = 0.0  # C 170 mm off the path's start
+    (tmp_path / "off_path.yaml").write_text(yaml.safe_dump(off_path))
     values = {
         "out": str(out),
         "tmp": str(tmp_path),
         "study": str(small_study),
         "table1": str(CONFIGS / "paper_table1.yaml"),
+        "sine": str(CONFIGS / "paths" / "sine.yaml"),
+        "off_path": str(tmp_path / "off_path.yaml"),
     }
     argv = [a.format(**values) for a in args]
     assert main(argv) == 2
@@ -141,6 +168,37 @@ def test_bad_sweep_and_compare_arguments(
     assert err[-1].startswith("curvtrack: error:")
     assert re.search(message, err[-1]), err
     assert "Traceback" not in "\n".join(err)
+
+
+def test_a_base_setting_that_cannot_run_is_left_out_of_the_overlay_with_a_note(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The study's runs lengthen the arm to reach a path that the base arm cannot: the
+    sweep succeeds, and its overlay shows the best run alone and says why."""
+    far = tmp_path / "far.yaml"
+    far.write_text(
+        "type: circle\nname: far\ncenter: [1200.0, 0.0]\nradius: 100.0\n"
+        "start_deg: 0.0\nsweep_deg: 90.0\n"
+    )
+    study = write_study(
+        f"""
+        name: longer_arm
+        base: {{configs}}/paper_table1.yaml
+        parameters:
+          mechanism.l1: [500.0, 900.0]
+        paths: [{far}]
+        """
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert "study longer_arm: 2 runs (2 settings x 1 paths), 1 ok, 1 failed" in printed[0]
+    note = next(line for line in printed if "left out" in line)
+    assert note.startswith(
+        "fig_overlay.png: base settings left out: path: the path starts at (1300, 0) mm"
+    )
+    assert printed[-1] == f"results: {out / 'results.parquet'}"
+    assert (out / "fig_overlay.png").read_bytes().startswith(PNG)
 
 
 @pytest.mark.parametrize(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import subprocess
 import sys
@@ -373,12 +374,29 @@ def test_autotune_a_path_config(tmp_path: Path, capsys: pytest.CaptureFixture[st
             "--seed: `0 <= seed <= 2**32 - 1` must hold, but got seed=-1",
         ),
         (["tune", "{configs}/paper_table1.yaml"], "unknown key"),
+        (
+            ["autotune", "{studies}/limits_grid.yaml", "--max-error", "5"],
+            "limits_grid.yaml: this is a study file; autotune takes a track config or a path "
+            "config (tune a study with `curvtrack tune`)",
+        ),
+        # Every trial would fail on a path out of the arm's reach: said before any trial.
+        (
+            ["autotune", "{tmp}/far.yaml", "--max-error", "5", "--out", "{tmp}/o"],
+            "paths.far: path: the path starts at (3100, 3000) mm, 4313.93 mm from the base, "
+            "outside the arm's reach [0, 1000] mm from the base",
+        ),
     ],
 )
 def test_bad_tune_commands_exit_2(
-    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+    args: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main([a.format(configs=CONFIGS) for a in args]) == 2
+    (tmp_path / "far.yaml").write_text(
+        "type: circle\nname: far\ncenter: [3000.0, 3000.0]\nradius: 100.0\n"
+        "start_deg: 0.0\nsweep_deg: 90.0\n"
+    )
+    argv = [a.format(configs=CONFIGS, studies=REPO / "studies", tmp=tmp_path) for a in args]
+    assert main(argv) == 2
+    assert not (tmp_path / "o").exists()  # no trial ran
     err = capsys.readouterr().err
     assert message in err.splitlines()[-1]
 
@@ -517,6 +535,44 @@ def test_constraints_hold_on_every_path_whatever_the_aggregate(
     assert outcome.chosen is None
     errors = outcome.trials.groupby("path")["max_position_error"].first()
     assert errors["paper"] > 10.0 > errors.mean()
+
+
+def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """Ctrl-C, sent as a terminal sends it to the whole process group, while two worker
+    processes tune: exit status 130, one line on stderr (no worker's traceback, no leaked
+    semaphores), and every trial in the storage told, none left running."""
+    import signal
+    import time
+
+    import optuna
+
+    study = tuned(write_study, "tune: {{sampler: {{type: random, seed: 2}}, trials: 20000}}\n")
+    out = tmp_path / "o"
+    command = [sys.executable, "-m", "curvtrack", "tune", str(study), "--workers", "2"]
+    process = subprocess.Popen(
+        [*command, "--out", str(out), "--no-plot"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    parts = out / "trial_store" / "parts"
+    deadline = time.monotonic() + 120
+    # The workers store a part each batch they tell: let them tell a few first.
+    while not (parts.is_dir() and len(list(parts.iterdir())) >= 4):
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "the workers told no trials"
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert err.splitlines() == ["curvtrack: interrupted"]
+    storage = engine_module.open_storage(None, out)
+    trials = optuna.load_study(study_name="t", storage=storage).get_trials()
+    assert 0 < len(trials) < 20000
+    assert {t.state for t in trials} == {optuna.trial.TrialState.COMPLETE}
 
 
 def test_an_interrupt_keeps_the_trials_told(

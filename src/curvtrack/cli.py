@@ -287,6 +287,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         from curvtrack.sweep.plots import write_sweep_figures
 
         written = write_sweep_figures(table, study.parameter_names, outcome.out)
+        notes: tuple[str, ...] = ()
         best = best_rows(table, study.metric, study.direction, count=1)
         if not best.empty:
             import json
@@ -296,10 +297,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             base = study.config_for({}, dict(study.paths)[row["path"]])
             refs = [
                 RunRef(label=f"best ({row['run_id'][:8]})", config=config),
-                RunRef(label="base settings", config=base),
+                RunRef(label="base settings", config=base, optional=True),
             ]
-            written.append(write_overlay(refs, outcome.out / "fig_overlay.png"))
+            overlay = write_overlay(refs, outcome.out / "fig_overlay.png")
+            written.append(overlay.path)
+            notes = overlay.left_out
         print("figures: " + ", ".join(p.name for p in written))
+        for note in notes:
+            print(note)
     print(f"results: {outcome.out / 'results.parquet'}")
     return 0
 
@@ -311,12 +316,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from curvtrack.sweep.report import resolve_ref, write_overlay
+    from curvtrack.sweep.report import check_figure_file, resolve_ref, write_overlay
 
     if len(args.runs) < 2:
         return _fail(f"compare needs two or more runs, but got {len(args.runs)}")
+    check_figure_file(args.out, "--out")
     refs = [resolve_ref(text) for text in args.runs]
-    out = write_overlay(refs, args.out)
+    out = write_overlay(refs, args.out).path
     print(f"compared {', '.join(r.label for r in refs)}: {out}")
     return 0
 

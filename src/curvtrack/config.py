@@ -81,6 +81,7 @@ __all__ = [
     "apply_overrides",
     "build_path",
     "build_run",
+    "check_reach",
     "config_from_dict",
     "config_text",
     "load_path_config",
@@ -809,17 +810,24 @@ def file_stamp(file: str | Path | None) -> str:
     return f"{info.st_size}:{info.st_mtime_ns}"
 
 
-def build_run(config: TrackConfig) -> RunSetup:
-    """The mechanism, path, settings and initial pose of a config, checked together: the
-    path must start inside the arm's reach and the initial pose put C within the position
-    error limit of the path."""
+def check_reach(config: TrackConfig) -> None:
+    """The checks of :func:`build_run` that its mechanism and path alone decide: the path
+    starts inside the arm's reach, and on the named elbow branch when there is one. A study
+    that varies tracker values only fails all its runs when these fail."""
+    _arm_path_pose(config)
+
+
+def _arm_path_pose(
+    config: TrackConfig,
+) -> tuple[RRArm, DesiredPath, float, float, str, str, str]:
+    """The arm, the path, the initial pose (rad), the key and the words for the pose in
+    messages, and the reach in words."""
     mc = config.mechanism
     try:
         arm = mc._build()
     except _KeyedError as exc:
         raise _keyed("mechanism", exc) from None
     path = build_path(config.path)
-    settings = config.tracker
     reach = f"[{arm.r_min:.6g}, {arm.r_max:.6g}] mm from the base"
 
     sx, sy = path.start
@@ -842,7 +850,15 @@ def build_run(config: TrackConfig) -> RunSetup:
         lam0, mu0 = math.radians(mc.lambda0_deg), math.radians(mc.mu0_deg)
         pose_key = "mechanism"
         pose = f"the initial pose lambda0_deg={mc.lambda0_deg!r}, mu0_deg={mc.mu0_deg!r}"
+    return arm, path, lam0, mu0, pose_key, pose, reach
 
+
+def build_run(config: TrackConfig) -> RunSetup:
+    """The mechanism, path, settings and initial pose of a config, checked together: the
+    path must start inside the arm's reach and the initial pose put C within the position
+    error limit of the path."""
+    arm, path, lam0, mu0, pose_key, pose, reach = _arm_path_pose(config)
+    settings = config.tracker
     cx, cy = arm.position(lam0, mu0)
     margin = arm.reach_margin(cx, cy)
     if margin <= settings.boundary_margin:

@@ -22,7 +22,16 @@ if TYPE_CHECKING:
     from curvtrack.results import TrackResult
     from curvtrack.sweep.study import Study
 
-__all__ = ["RunRef", "best_rows", "load_run", "resolve_ref", "summary_text", "write_overlay"]
+__all__ = [
+    "OverlayFile",
+    "RunRef",
+    "best_rows",
+    "check_figure_file",
+    "load_run",
+    "resolve_ref",
+    "summary_text",
+    "write_overlay",
+]
 
 #: The metrics whose spread the summary prints: the numeric ones, less the λ/μ split.
 _SPREAD = tuple(
@@ -32,10 +41,26 @@ _SPREAD = tuple(
 
 @dataclass(frozen=True, kw_only=True)
 class RunRef:
-    """A run to redo: its label and its resolved track config."""
+    """A run to redo: its label and its resolved track config.
+
+    ``source``: what the user named it by (a file, ``STUDY_DIR@RUN``), for messages.
+    ``optional``: a run drawn for reference only (the base settings beside a study's best):
+    left out of an overlay, with a note, when it cannot run.
+    """
 
     label: str
     config: dict[str, Any]
+    source: str = ""
+    optional: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class OverlayFile:
+    """The figure :func:`write_overlay` wrote, and a one-line note for each optional run
+    it left out."""
+
+    path: Path
+    left_out: tuple[str, ...] = ()
 
 
 def best_rows(table: pd.DataFrame, metric: str, direction: str, count: int = 5) -> pd.DataFrame:
@@ -92,7 +117,7 @@ def _row_config(table: pd.DataFrame, run_id: str, where: str) -> tuple[str, dict
 
 def resolve_ref(text: str) -> RunRef:
     """A run reference (see the module docstring) as a label and a resolved config."""
-    from curvtrack.config import load_track_config
+    from curvtrack.config import ConfigError, load_track_config
 
     if "@" in text:
         folder, run_id = text.rsplit("@", 1)
@@ -103,34 +128,93 @@ def resolve_ref(text: str) -> RunRef:
             raise StudyError(f"{text}: no study results at {results}")
         import pandas as pd
 
-        full_id, row_config = _row_config(pd.read_parquet(results), run_id, text)
-        return RunRef(label=f"{results.parent.name}@{full_id[:8]}", config=row_config)
+        try:
+            table = pd.read_parquet(results, columns=["run_id", "config", "error"])
+        except (OSError, ValueError, KeyError) as exc:  # not Parquet, or not a study's table
+            raise StudyError(
+                f"{text}: cannot read study results from {results}: {_line(exc)}"
+            ) from None
+        full_id, row_config = _row_config(table, run_id, text)
+        return RunRef(label=f"{results.parent.name}@{full_id[:8]}", config=row_config, source=text)
     path = Path(text)
     if path.is_dir():
         path = path / "config.yaml"
-    config = load_track_config(path)
+    try:
+        config = load_track_config(path)
+    except ConfigError as exc:
+        # Several runs are named at once: say which one is at fault, unless it is said.
+        if str(exc).startswith(f"{path}:"):
+            raise
+        raise StudyError(f"{text}: {exc}") from None
     return RunRef(
-        label=config.name if path.name == "config.yaml" else path.stem, config=config.resolved()
+        label=config.name if path.name == "config.yaml" else path.stem,
+        config=config.resolved(),
+        source=text,
     )
 
 
+def _line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def load_run(ref: RunRef) -> TrackResult:
-    from curvtrack.config import config_from_dict, run_track
+    """Redo ``ref``'s run; a config it cannot run (a path out of reach, an initial pose too
+    far from the path) is a one-line error that names the run."""
+    result, problem = _redo(ref)
+    if result is None:
+        raise StudyError(f"{ref.source or ref.label}: {problem}")
+    return result
 
-    return run_track(config_from_dict(ref.config, origin=ref.label))
+
+def _redo(ref: RunRef) -> tuple[TrackResult | None, str]:
+    """``ref``'s run, or None and why its config cannot run, in one line."""
+    from curvtrack.config import ConfigError, config_from_dict, run_track
+    from curvtrack.mechanisms.rr import UnreachableError
+    from curvtrack.tracker import InitialPoseError
+
+    try:
+        return run_track(config_from_dict(ref.config, origin=ref.label)), ""
+    except (ConfigError, InitialPoseError, UnreachableError) as exc:
+        return None, _line(exc)
 
 
-def write_overlay(refs: Sequence[RunRef], out: Path, *, dpi: int = 150) -> Path:
-    """Redo the runs and draw the Fig. 7-style overlay of them into ``out``."""
+def write_overlay(refs: Sequence[RunRef], out: Path, *, dpi: int = 150) -> OverlayFile:
+    """Redo the runs and draw the Fig. 7-style overlay of them into ``out`` (a file whose
+    suffix names a format matplotlib writes: see :func:`check_figure_file`)."""
     from curvtrack.sweep.plots import overlay_data, plot_overlay
 
     labels: dict[str, TrackResult] = {}
+    left_out: list[str] = []
     for ref in refs:
         label, k = ref.label, 2
         while label in labels:
             label, k = f"{ref.label} ({k})", k + 1
-        labels[label] = load_run(ref)
+        if not ref.optional:
+            labels[label] = load_run(ref)
+            continue
+        result, problem = _redo(ref)
+        if result is None:
+            left_out.append(f"{out.name}: {ref.label} left out: {problem}")
+        else:
+            labels[label] = result
     fig = plot_overlay(overlay_data(labels))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)
-    return out
+    return OverlayFile(path=out, left_out=tuple(left_out))
+
+
+def check_figure_file(out: Path, key: str) -> None:
+    """``out`` names a figure file that matplotlib can write: not a folder, and a suffix
+    of a format it knows (without one it would append ``.png`` to another name)."""
+    from matplotlib.figure import Figure
+
+    formats = sorted(Figure().canvas.get_supported_filetypes())
+    if out.is_dir():
+        raise StudyError(
+            f"{key}: {str(out)!r} is a folder; name a file, e.g. {out / 'compare.png'}"
+        )
+    if out.suffix.lower().lstrip(".") not in formats:
+        raise StudyError(
+            f"{key}: the figure file needs a suffix of a format matplotlib writes "
+            f"({', '.join(formats)}), but got {str(out)!r}"
+        )

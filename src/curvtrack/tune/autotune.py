@@ -50,6 +50,11 @@ def autotune_study(
         if spec.pop("scale_by_max_error", False):
             spec = {**spec, "low": spec["low"] * max_error, "high": spec["high"] * max_error}
         parameters[key] = spec
+    if isinstance(data, dict) and {"base", "parameters"} & set(data):
+        raise StudyError(
+            f"{source}: this is a study file; autotune takes a track config or a path "
+            "config (tune a study with `curvtrack tune`)"
+        )
     if _is_track_config(data):
         base, paths = str(source.resolve()), None
     else:

@@ -15,8 +15,9 @@ from __future__ import annotations
 import functools
 import math
 import os  # noqa: F401
+import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -102,12 +103,27 @@ class Tuner:
         self.dists = distributions_of(study.parameters)
         if not self.dists:
             raise StudyError("parameters: tuning needs at least one parameter to vary")
+        self._check_reach()
         self.store = ResultsStore(out / "trial_store")
         self._cache: dict[str, dict[str, Any]] = {}
         stored = self.store.load()
         if not stored.empty:
             for row in stored.to_dict("records"):
                 self._cache.setdefault(str(row["run_id"]), _metrics_only(_str_keys(row)))
+
+    def _check_reach(self) -> None:
+        """A path the arm cannot reach is a one-line error before any trial, when no trial
+        can change that (the study varies tracker values only): else every trial would
+        fail, and tuning would end with no feasible setting and no word of why."""
+        from curvtrack.config import check_reach
+
+        if not all(name.startswith("tracker.") for name in self.study.parameter_names):
+            return
+        for path_name, path in self.study.paths:
+            try:
+                check_reach(config_from_dict(self.study.config_for({}, path)))
+            except ConfigError as exc:
+                raise StudyError(f"paths.{path_name}: {exc}") from None
 
     @functools.cached_property
     def base_summaries(self) -> list[tuple[str, TrackSummary | None, str]]:
@@ -261,8 +277,16 @@ class Tuner:
             if not unchecked:
                 return
 
-    def run(self, trials: int, *, seed_offset: int = 0, progress: bool = False) -> int:
-        """Ask, run and tell ``trials`` more trials in batches; return how many were told."""
+    def run(
+        self,
+        trials: int,
+        *,
+        seed_offset: int = 0,
+        progress: bool = False,
+        stop: Callable[[], bool] | None = None,
+    ) -> int:
+        """Ask, run and tell ``trials`` more trials in batches; return how many were told.
+        ``stop``: asked before each batch; true ends the run early (see :func:`run_workers`)."""
         import optuna
         from optuna.trial import TrialState
         from tqdm import tqdm
@@ -271,7 +295,7 @@ class Tuner:
         told = 0
         bar = tqdm(total=trials, disable=not progress, unit="trial", desc=self.study.name)
         try:
-            while told < trials:
+            while told < trials and not (stop is not None and stop()):
                 size = min(self.spec.batch, trials - told)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -317,8 +341,25 @@ def _metrics_only(row: Mapping[str, Any]) -> dict[str, Any]:
     return {k: row.get(k) for k in keep if k in row}
 
 
+#: In a worker process of :func:`run_workers`: the parent's request to stop after the
+#: batch in hand (set by :func:`_start_worker`).
+_WORKER_STOP: Any = None
+
+
+def _start_worker(stop: Any) -> None:
+    """A worker leaves Ctrl-C to its parent, which asks it to stop through ``stop``: it
+    ends after telling the trials of its batch, so none is left running in the storage and
+    no worker prints a traceback of its own."""
+    import signal
+
+    global _WORKER_STOP
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _WORKER_STOP = stop
+
+
 def _worker(study: Study, out: Path, storage: str | None, trials: int, seed_offset: int) -> int:
-    return Tuner(study, out=out, storage=storage).run(trials, seed_offset=seed_offset)
+    stop = _WORKER_STOP.is_set if _WORKER_STOP is not None else None
+    return Tuner(study, out=out, storage=storage).run(trials, seed_offset=seed_offset, stop=stop)
 
 
 def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> int:
@@ -331,13 +372,28 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
     tuner.optuna_study()  # create it once, before the race
     study, out, storage = tuner.study, tuner.out, tuner.storage_arg
     ctx = get_context("spawn")
-    with ctx.Pool(workers) as pool:
+    stop = ctx.Event()
+    with ctx.Pool(workers, initializer=_start_worker, initargs=(stop,)) as pool:
         results = [
             pool.apply_async(_worker, (study, out, storage, share, k))
             for k, share in enumerate(shares)
             if share
         ]
-        return sum(r.get() for r in results)
+        try:
+            return sum(r.get() for r in results)
+        except KeyboardInterrupt:
+            # The workers finish the batch in hand and tell it: leaving the pool at once
+            # would stop them with those trials left running in the storage.
+            stop.set()
+            pool.close()
+            deadline = time.monotonic() + _WORKER_GRACE_S
+            for r in results:
+                r.wait(max(0.0, deadline - time.monotonic()))
+            raise
+
+
+#: Seconds the workers of an interrupted tuning get to tell the batch in hand.
+_WORKER_GRACE_S = 30.0
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -246,7 +246,7 @@ def write_tune_figures(
         base = tuner.study.config_for({}, dict(tuner.study.paths)[path_name])
         refs = [
             RunRef(label=f"chosen (trial {outcome.chosen})", config=config),
-            RunRef(label="base settings", config=base),
+            RunRef(label="base settings", config=base, optional=True),
         ]
-        written.append(write_overlay(refs, out / "fig_tune_overlay.png", dpi=dpi))
+        written.append(write_overlay(refs, out / "fig_tune_overlay.png", dpi=dpi).path)
     return written

@@ -291,7 +291,62 @@ def test_usage_errors_return_2(argv: list[str], capsys: pytest.CaptureFixture[st
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert err.strip().splitlines()[-1].startswith("curvtrack: error: ")
+    assert err.count("\n") == 1
+    assert err.startswith("curvtrack: error: ")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            [],
+            "a command is required: one of track, reproduce, sweep, compare, bench, tune, "
+            "autotune (see `curvtrack --help`)",
+        ),
+        (["--frob"], "unrecognized arguments: --frob (see `curvtrack --help`)"),
+        (
+            ["track", "a.yaml", "--frob"],
+            "unrecognized arguments: --frob (see `curvtrack track --help`)",
+        ),
+        (
+            ["sweep", "s.yaml", "--workers", "0"],
+            "argument --workers: must be at least 1, but got 0 (see `curvtrack sweep --help`)",
+        ),
+        (
+            ["track", "a.yaml", "--out", ""],
+            "argument --out: must not be empty (see `curvtrack track --help`)",
+        ),
+        (
+            ["reproduce", "--out", " "],
+            "argument --out: must not be empty (see `curvtrack reproduce --help`)",
+        ),
+    ],
+)
+def test_usage_errors_name_what_is_wrong_in_one_line(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    assert capsys.readouterr().err == f"curvtrack: error: {message}\n"
+
+
+def test_bench_checks_its_output_file_before_measuring(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A location that cannot be written fails at once, not after the benchmark."""
+    import time
+
+    (tmp_path / "a_file").write_text("")
+    for out, message in [
+        (tmp_path, rf"^curvtrack: error: Is a directory: {re.escape(str(tmp_path))}$"),
+        (tmp_path / "a_file" / "bench.json", r"^curvtrack: error: Not a directory: .*a_file"),
+    ]:
+        start = time.perf_counter()
+        assert main(["bench", "--quick", "--out", str(out)]) == 2
+        assert time.perf_counter() - start < 5.0  # the quick benchmark takes a minute
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1
+        assert re.search(message, err.strip()), err
+    assert list(tmp_path.iterdir()) == [tmp_path / "a_file"]  # no probe file left
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["track", "--help"], ["reproduce", "--help"]])

@@ -144,6 +144,38 @@ def test_duplicate_key_is_an_error(tmp_path: Path) -> None:
         load_track_config(file)
 
 
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        # Aliases inside their own anchors: the data would contain itself.
+        ("name: x\nextra: &x [*x]\n", r"an alias refers to its own anchor"),
+        ("tracker: &t {again: *t}\n", r"an alias refers to its own anchor"),
+        # Deeper than the parser's recursion, and deeper than any config.
+        ("extra: " + "[" * 5000 + "]" * 5000 + "\n", r"malformed YAML: it nests more than 100"),
+        ("extra: " + "[" * 150 + "]" * 150 + "\n", r"the document nests more than 100 levels"),
+    ],
+)
+def test_a_document_that_contains_itself_or_nests_without_end_is_an_error(
+    tmp_path: Path, text: str, message: str
+) -> None:
+    file = write(tmp_path, text)
+    with pytest.raises(ConfigError, match=message) as exc:
+        load_track_config(file)
+    assert one_line(exc).startswith(f"{file}: ")
+
+
+def test_shared_aliases_are_walked_once() -> None:
+    """Aliases of aliases (a "billion laughs" document) share their nodes: the check that
+    a document does not contain itself visits each node once, and takes it."""
+    from curvtrack.config import parse_yaml_text
+
+    lines = ["a0: &a0 [1, 2]"]
+    lines += [f"a{k}: &a{k} [*a{k - 1}, *a{k - 1}]" for k in range(1, 40)]
+    data = parse_yaml_text("\n".join(lines) + "\n", "laughs")
+    assert isinstance(data, dict)
+    assert data["a39"][0] is data["a38"]  # 2**39 leaves, were they expanded
+
+
 @pytest.mark.parametrize("text", ["", "\n", "# only a comment\n", "---\n"])
 def test_empty_file(tmp_path: Path, text: str) -> None:
     with pytest.raises(ConfigError, match="empty config file") as exc:
@@ -326,7 +358,8 @@ def test_other_tracker_ranges() -> None:
     )
     config_error(
         apply_overrides(paper(), {"tracker.increment_small_deg": 2.0}),
-        r"^tracker\.increment_small_deg: `increment_small_deg <= increment_large_deg`",
+        r"^tracker\.increment_small_deg: `increment_small_deg <= increment_large_deg` must "
+        r"hold, but got \(increment_small_deg=2\.0, increment_large_deg=1\.5\)$",
     )
 
 
@@ -428,6 +461,42 @@ def test_missing_csv(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"^path\.file: .*nope\.csv.* does not exist") as exc:
         load_track_config(file)
     assert str(tmp_path / "data" / "nope.csv") in one_line(exc)
+
+
+def test_a_csv_that_is_a_folder_or_not_utf8_is_named(tmp_path: Path) -> None:
+    (tmp_path / "points").mkdir()
+    (tmp_path / "latin1.csv").write_bytes(b"x,y\n1,2\n\xe9,4\n")
+    for name, match in [
+        ("points", r"points' is a folder, not a file$"),
+        ("latin1.csv", r"latin1\.csv' is not UTF-8 text \(invalid continuation byte\)$"),
+    ]:
+        file = write(tmp_path, yaml.safe_dump(with_path({"type": "waypoints", "file": name})))
+        with pytest.raises(ConfigError, match=rf"^path\.file: waypoints file '.*{match}") as exc:
+            load_track_config(file)
+        one_line(exc)
+
+
+@pytest.mark.parametrize(
+    "override",
+    [
+        {"name": ".."},
+        {"name": "."},
+        {"name": "/tmp/elsewhere"},
+        {"name": "../up"},
+        {"name": "a\\b"},
+    ],
+)
+def test_a_name_must_not_lead_out_of_its_folder(override: dict[str, str]) -> None:
+    """``runs/<name>`` is where ``track`` writes by default: a name must be a plain one."""
+    config_error(
+        apply_overrides(paper(), override),
+        r"^name: must be a plain name \(no '/', no '\\', not '\.' or '\.\.'\), but got ",
+    )
+
+
+def test_a_path_name_must_be_plain_too() -> None:
+    """A path's name names tuning's ``best_<path>.yaml``."""
+    config_error(apply_overrides(paper(), {"path.name": "a/b"}), r"^path\.name: must be a plain")
 
 
 @pytest.mark.parametrize(
@@ -622,7 +691,10 @@ def test_unknown_override_key() -> None:
             r"^tracker\.position_error_limit\.x: cannot set: tracker\.position_error_limit is "
             r"10\.0 \(float\), not a mapping or list",
         ),
-        ("path.coefficients.7=3", r"^path\.coefficients\.7: .*no item '7' in a list of 4 items"),
+        (
+            "path.coefficients.7=3",
+            r"^path\.coefficients\.7: no item '7' in path\.coefficients, a list of 4 items$",
+        ),
         ("path.coefficients.x=3", r"^path\.coefficients\.x: .*no item 'x'"),
     ],
 )

@@ -192,6 +192,18 @@ def test_sampled_design_runs_and_is_reproducible(
             r"paths\[0\]: .*nope\.yaml",
         ),
         ("name: [x\n", r"malformed YAML at line"),
+        ("name: x\nbase: ''\n", r"^base: must be a file name, but got ''$"),
+        (
+            "name: '..'\nbase: {configs}/paper_table1.yaml\n",
+            r"^name: must be a plain name \(no '/', no '\\', not '\.' or '\.\.'\), but got '\.\.'$",
+        ),
+        # Read as a track config is read.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\nbase: nope.yaml\n",
+            r"bad\.yaml: malformed YAML at line 3, column 1: duplicate key 'base' \(first given "
+            r"at line 2\)$",
+        ),
+        ("name: x\nextra: &x [*x]\n", r"bad\.yaml: an alias refers to its own anchor"),
         ("", r"the study file is empty"),
         ("- 1\n- 2\n", r"the top level must be a mapping"),
     ],
@@ -202,3 +214,10 @@ def test_bad_studies(tmp_path: Path, body: str, message: str) -> None:
     with pytest.raises(StudyError, match=message) as info:
         load_study(path)
     assert "\n" not in str(info.value)
+
+
+def test_a_study_file_that_is_not_utf8_is_an_error(tmp_path: Path) -> None:
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"\xff\xfename: x\n")
+    with pytest.raises(StudyError, match=r"binary\.yaml: not UTF-8 text \(invalid start byte\)$"):
+        load_study(path)

@@ -316,6 +316,21 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
     return result
 
 
+def _check_writable(out: Path) -> None:
+    """Fail now, not after the minutes the figures take, when ``out`` cannot be written:
+    its folder is made and a file is created in it and removed (an OSError otherwise)."""
+    if out.is_dir():
+        raise IsADirectoryError(21, "Is a directory", str(out))
+    for folder in (out.parent, *out.parent.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                raise NotADirectoryError(20, "Not a directory", str(folder))
+            break
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"):
+        pass
+
+
 def format_bench(result: dict[str, Any]) -> str:
     one = result["one_run_ms"]
     sw = result["sweep_runs_per_s"]
@@ -366,10 +381,11 @@ def format_bench(result: dict[str, Any]) -> str:
 
 
 def main_bench(quick: bool, out: Path | None) -> int:
+    if out is not None:
+        _check_writable(out)
     result = run_bench(quick=quick)
     print(format_bench(result))
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=2))
         print(f"written to {out}")
     return 0

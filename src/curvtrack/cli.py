@@ -28,11 +28,11 @@ EXIT_INTERRUPTED = 130
 
 
 class _ArgumentParser(argparse.ArgumentParser):
-    """Usage errors in this program's one-line ``curvtrack: error: ...`` form."""
+    """Usage errors in this program's one-line ``curvtrack: error: ...`` form, with the
+    command whose ``--help`` tells more."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_USAGE, f"{PROG}: error: {message}\n")
+        self.exit(EXIT_USAGE, f"{PROG}: error: {message} (see `{self.prog} --help`)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,8 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
         "(Ambike & Schmiedeler, 2008).",
     )
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    # Not required here: ``main`` says which is missing, a command or an option unknown.
     commands = parser.add_subparsers(
-        dest="command", required=True, metavar="COMMAND", parser_class=_ArgumentParser
+        dest="command", metavar="COMMAND", parser_class=_ArgumentParser
     )
 
     track = commands.add_parser(
@@ -75,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument(
         "--out",
         metavar="DIR",
-        type=Path,
+        type=_out_path,
         default=Path("results", "paper"),
         help="output folder (default: results/paper)",
     )
@@ -114,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument(
         "--out",
         metavar="FILE",
-        type=Path,
+        type=_out_path,
         default=Path("compare.png"),
         help="the figure file (default: compare.png)",
     )
@@ -130,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--quick", action="store_true", help="smaller samples (seconds, not minutes)"
     )
-    bench.add_argument("--out", metavar="FILE", type=Path, help="write the figures as JSON")
+    bench.add_argument("--out", metavar="FILE", type=_out_path, help="write the figures as JSON")
     bench.set_defaults(handler=_cmd_bench)
 
     tune = commands.add_parser(
@@ -201,7 +202,7 @@ def _positive_float(text: str) -> float:
 
 def _add_out_and_plot(parser: argparse.ArgumentParser, default_out: str, figures: str) -> None:
     parser.add_argument(
-        "--out", metavar="DIR", type=Path, help=f"output folder (default: {default_out})"
+        "--out", metavar="DIR", type=_out_path, help=f"output folder (default: {default_out})"
     )
     parser.add_argument(
         "--plot",
@@ -396,7 +397,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``curvtrack`` command; return its exit status (never raises SystemExit)."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, unknown = parser.parse_known_args(argv)
+        # The command's own parser reports what it does not know (argparse would report it
+        # at the top, after asking for a command that may well be there).
+        command = _subparsers(parser).get(args.command or "", parser)
+        if unknown:
+            command.error(f"unrecognized arguments: {' '.join(unknown)}")
+        if args.command is None:
+            parser.error(f"a command is required: one of {', '.join(_subparsers(parser))}")
     except SystemExit as exc:  # --help, --version, usage errors
         return _exit_code(exc.code)
     try:
@@ -420,6 +428,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     return status
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The parser of each command, by name."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
+def _out_path(text: str) -> Path:
+    """An output file or folder: an empty one would be the current folder, unasked."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty")
+    return Path(text)
 
 
 def _fail(message: str) -> int:

@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
 import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -88,7 +89,9 @@ __all__ = [
     "load_track_config",
     "packaged_config",
     "parse_overrides",
+    "parse_yaml_text",
     "path_config_from_dict",
+    "plain_name_problem",
     "run_track",
 ]
 
@@ -200,7 +203,7 @@ def _parse_yaml(text: str, where: str) -> object:
     text (a table of waypoints, say) is parsed each time rather than kept.
     """
     if len(text) > _KEPT_TEXT_CHARS:
-        return _parse_text(text, where)
+        return parse_yaml_text(text, where)
     return _copy_plain(_parsed_yaml(text, where))
 
 
@@ -224,11 +227,63 @@ def _copy_plain(data: object) -> object:
 
 @functools.lru_cache(maxsize=32)
 def _parsed_yaml(text: str, where: str) -> object:
-    """:func:`_parse_text`, kept: callers must not change what it returns."""
-    return _parse_text(text, where)
+    """:func:`parse_yaml_text`, kept: callers must not change what it returns."""
+    return parse_yaml_text(text, where)
+
+
+def parse_yaml_text(text: str, where: str) -> object:
+    """One YAML document as curvtrack reads every file: YAML 1.2 exponent floats, no
+    duplicate keys, no document that contains itself or nests without end. Errors are
+    one-line :class:`ConfigError` keyed by ``where`` (the file, or the option)."""
+    data = _parse_text(text, where)
+    _check_tree(data, where)
+    return data
+
+
+#: Nesting deeper than this is no config: a document that deep is an error.
+_MAX_NESTING = 100
+
+
+def _check_tree(data: object, where: str) -> None:
+    """Raise when ``data`` contains itself (an alias inside its own anchor, ``&x [*x]``)
+    or nests deeper than :data:`_MAX_NESTING`: walking such data (validation, a copy, a
+    config's text) would not end, or end in a RecursionError. Shared parts are walked once,
+    so a document of aliases of aliases costs no more than its nodes."""
+    heights: dict[int, int] = {}
+    ancestors: set[int] = set()
+    stack: list[tuple[object, bool]] = [(data, False)]
+    while stack:
+        node, finished = stack.pop()
+        if not isinstance(node, dict | list | tuple):
+            continue
+        children = list(node.values()) if isinstance(node, dict) else list(node)
+        key = id(node)
+        if finished:
+            ancestors.discard(key)
+            height = 1 + max((heights.get(id(c), 0) for c in children), default=0)
+            if height > _MAX_NESTING:
+                raise ConfigError(where, f"the document nests more than {_MAX_NESTING} levels deep")
+            heights[key] = height
+        elif key in ancestors:
+            raise ConfigError(
+                where, "an alias refers to its own anchor: the document contains itself"
+            )
+        elif key not in heights:
+            ancestors.add(key)
+            stack.append((node, True))
+            stack.extend((child, False) for child in children)
 
 
 def _parse_text(text: str, where: str) -> object:
+    try:
+        return _load_text(text, where)
+    except RecursionError:
+        raise ConfigError(
+            where, f"malformed YAML: it nests more than {_MAX_NESTING} levels deep"
+        ) from None
+
+
+def _load_text(text: str, where: str) -> object:
     if _FastYamlLoader is not None:
         try:
             return yaml.load(text, Loader=_FastYamlLoader)  # a CSafeLoader subclass
@@ -294,7 +349,24 @@ def _sequence(value: object) -> object:
     raise ValueError(f"expected a list, got {_show(value)}")
 
 
-_Name = Annotated[str, Field(min_length=1)]
+def plain_name_problem(name: str) -> str | None:
+    """Why ``name`` cannot name a run's own folder or file (``runs/<name>``,
+    ``best_<name>.yaml``), or None: it would name another folder, or one outside."""
+    if not name:
+        return "must not be empty"
+    if name in (".", "..") or any(c in name for c in "/\\\0"):
+        return f"must be a plain name (no '/', no '\\', not '.' or '..'), but got {name!r}"
+    return None
+
+
+def _plain_name(value: str) -> str:
+    problem = plain_name_problem(value)
+    if problem is not None:
+        raise ValueError(problem)
+    return value
+
+
+_Name = Annotated[str, Field(min_length=1), AfterValidator(_plain_name)]
 _Point = Annotated[tuple[float, float], BeforeValidator(_point)]
 
 
@@ -654,7 +726,6 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, object]) ->
         parts = _split_key(dotted)
         node: Any = result
         for depth, part in enumerate(parts):
-            here = ".".join(parts[: depth + 1])
             last = depth == len(parts) - 1
             if isinstance(node, dict):
                 if last:
@@ -667,8 +738,9 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, object]) ->
                     child = node[part] = dict(child)
             elif isinstance(node, list):
                 if not (part.isdigit() and int(part) < len(node)):
+                    parent = ".".join(parts[:depth])
                     raise ConfigError(
-                        dotted, f"{here}: no item {part!r} in a list of {len(node)} items"
+                        dotted, f"no item {part!r} in {parent}, a list of {len(node)} items"
                     )
                 if last:
                     node[int(part)] = copy.deepcopy(value)

@@ -105,7 +105,8 @@ class TrackerSettings:
         if self.increment_small_deg > self.increment_large_deg:
             raise ValueError(
                 "`increment_small_deg <= increment_large_deg` must hold, but got "
-                f"({self.increment_small_deg=}, {self.increment_large_deg=})."
+                f"(increment_small_deg={self.increment_small_deg!r}, "
+                f"increment_large_deg={self.increment_large_deg!r})."
             )
         # Coerce strings to the enums so that configs may pass plain names.
         for f in fields(self):

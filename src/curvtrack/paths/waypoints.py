@@ -134,8 +134,19 @@ def read_waypoints_csv(file: str | Path) -> list[tuple[float, float]]:
     counted from 1 for the first row after the header.
     """
     path = Path(file)
+    if path.is_dir():
+        raise IsADirectoryError(f"waypoints file {str(path)!r} is a folder, not a file.")
     if not path.is_file():
         raise FileNotFoundError(f"waypoints file {str(path)!r} does not exist.")
+    try:
+        return _read_rows(path)
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"waypoints file {str(path)!r} is not UTF-8 text ({exc.reason})."
+        ) from None
+
+
+def _read_rows(path: Path) -> list[tuple[float, float]]:
     with path.open(newline="", encoding="utf-8-sig") as handle:
         reader = csv.reader(handle)
         header = next(reader, None)

@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from curvtrack.config import (
     ConfigError,
@@ -41,6 +40,8 @@ from curvtrack.config import (
     config_text,
     load_path_config,
     load_track_config,
+    parse_yaml_text,
+    plain_name_problem,
 )
 from curvtrack.sweep.designs import (
     Categorical,
@@ -534,18 +535,18 @@ def load_yaml(source: Path, kind: str = "study file") -> tuple[Any, str]:
     """The data and the text of the YAML file ``source``; a missing, unreadable or
     malformed file is a one-line error that names it (a ``kind``) and the line."""
     try:
-        text = source.read_text()
+        text = source.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise StudyError(f"{source}: no such {kind}") from None
+    except UnicodeDecodeError as exc:
+        raise StudyError(f"{source}: not UTF-8 text ({exc.reason})") from None
     except OSError as exc:
         raise StudyError(f"{source}: cannot read: {exc.strerror}") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise StudyError(f"{source}: malformed YAML{where}: {problem}") from None
+        # As a track config is read: duplicate keys, a document containing itself, ...
+        data = parse_yaml_text(text, str(source))
+    except ConfigError as exc:
+        raise StudyError(str(exc)) from None
     return data, text
 
 
@@ -571,12 +572,15 @@ def study_from_dict(
         raise StudyError(f"unknown key {unknown[0]!r}; valid keys: {', '.join(_TOP_KEYS)}")
     folder = source.parent if source is not None else Path.cwd()
     name = data.get("name", source.stem if source is not None else "study")
-    if not isinstance(name, str) or not name or "/" in name:
-        raise StudyError(f"name: must be a non-empty string without '/', but got {name!r}")
+    if not isinstance(name, str):
+        raise StudyError(f"name: must be a string, but got {name!r}")
+    problem = plain_name_problem(name)  # it names the study's folder, runs/<name>
+    if problem is not None:
+        raise StudyError(f"name: {problem}")
     if "base" not in data:
         raise StudyError("base: a study needs a base track config, but got none")
     base_file = data["base"]
-    if not isinstance(base_file, str):
+    if not isinstance(base_file, str) or not base_file.strip():
         raise StudyError(f"base: must be a file name, but got {base_file!r}")
     try:
         base = load_track_config(folder / base_file).resolved()

@@ -389,6 +389,10 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
             deadline = time.monotonic() + _WORKER_GRACE_S
             for r in results:
                 r.wait(max(0.0, deadline - time.monotonic()))
+            if all(r.ready() for r in results):
+                # The workers end on their own, and the pool's queues and locks are
+                # released in order (stopped at once, they are reported leaked).
+                pool.join()
             raise
 
 

@@ -214,6 +214,7 @@ class Tuner:
     # -- the Optuna loop ----------------------------------------------------------------------
     def optuna_study(self, seed_offset: int = 0) -> optuna.Study:
         import optuna
+        from sqlalchemy.exc import SQLAlchemyError  # Optuna's RDB storage raises these
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         sampler_spec = self.spec.sampler
@@ -227,8 +228,6 @@ class Tuner:
             "minimize" if o.direction == "minimize" else "maximize" for o in self.spec.objectives
         ]
         sampler = make_sampler(sampler_spec)
-        from sqlalchemy.exc import SQLAlchemyError
-
         try:
             study = optuna.create_study(
                 storage=open_storage(self.storage_arg, self.out),

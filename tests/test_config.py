@@ -878,3 +878,14 @@ def test_config_error_is_a_value_error() -> None:
     assert isinstance(error, ValueError)
     assert str(error) == "a.b: some problem here"
     assert (error.key, error.origin) == ("a.b", "x.yaml")
+
+
+def test_the_api_names_an_argument_of_the_wrong_kind() -> None:
+    from curvtrack.config import run_track
+
+    with pytest.raises(TypeError, match=r"^an override's key must be a dotted string, but got 3$"):
+        apply_overrides(paper(), {3: 1})  # type: ignore[dict-item]
+    with pytest.raises(
+        TypeError, match=r"^`config` must be a TrackConfig \(see config_from_dict\)"
+    ):
+        run_track(paper())  # type: ignore[arg-type]

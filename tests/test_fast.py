@@ -264,3 +264,21 @@ ENUM_KEYS = ("initial_driving", "approach_tangent", "step_rule_measure", "tangen
 
 def _plain(value: object) -> object:
     return value.item() if isinstance(value, np.generic) else value
+
+
+def test_the_fast_engine_refuses_what_it_does_not_model() -> None:
+    """A subclass may compute its geometry otherwise: the compiled loop would run the
+    parent's, so it says so rather than give another path's results."""
+
+    class Wider(CirclePath):
+        pass
+
+    wider = Wider((0.0, 0.0), 600.0, 0.0, 90.0)
+    row = fast.settings_row(TrackerSettings(), *ARM.inverse(*wider.start, 1))
+    assert not fast.supports(ARM, wider)
+    with pytest.raises(
+        TypeError, match=r"^the fast engine runs an RRArm on .* but got \(RRArm, Wider\)"
+    ):
+        fast.fast_summaries(ARM, wider, [row])
+    with pytest.raises(TypeError, match=r"but got \(RRArm, Wider\)"):
+        fast.run_matrix(ARM, wider, np.array([row]))

@@ -105,3 +105,9 @@ def test_link_lengths_must_be_positive(l1: float, l2: float, key: str) -> None:
 def test_branch_argument_is_checked() -> None:
     with pytest.raises(ValueError, match=r"`branch` must be \+1 or -1, but got branch=0"):
         RRArm(l1=1.0, l2=1.0).inverse(1.0, 0.5, 0)
+
+
+@pytest.mark.parametrize("value", ["500", None, True])
+def test_a_link_length_must_be_a_number(value: object) -> None:
+    with pytest.raises(TypeError, match=rf"^`l1` must be a number \(mm\), but got l1={value!r}\.$"):
+        RRArm(l1=value, l2=500.0)  # type: ignore[arg-type]

@@ -623,3 +623,23 @@ def test_a_repeated_global_search_gives_what_a_fresh_path_gives(
             assert path.closest(x, y) == expected
             other = fresh.closest(x + 25.0, y - 10.0)
             assert path.closest(x + 25.0, y - 10.0) == other
+
+
+@pytest.mark.parametrize(
+    ("args", "error", "message"),
+    [
+        (([math.nan, 1.0], 0.0, 10.0), ValueError, r"^`coefficients` must be finite"),
+        (([1.0], 0.0, math.inf), ValueError, r"^`x_end` must be finite, but got x_end=inf\.$"),
+        (([1.0], math.nan, 1.0), ValueError, r"^`x_start` must be finite"),
+        (
+            ("12", 0.0, 1.0),
+            TypeError,
+            r"^`coefficients` must be a list of numbers, but got '12'\.$",
+        ),
+        (([1.0, "2"], 0.0, 1.0), TypeError, r"^`coefficients` must hold numbers, but got '2'\.$"),
+        (([1.0], True, 1.0), TypeError, r"^`x_start` must hold numbers, but got True\.$"),
+    ],
+)
+def test_a_polynomial_path_checks_its_numbers(args: tuple, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        PolynomialPath(*args)

@@ -221,3 +221,20 @@ def test_a_study_file_that_is_not_utf8_is_an_error(tmp_path: Path) -> None:
     path.write_bytes(b"\xff\xfename: x\n")
     with pytest.raises(StudyError, match=r"binary\.yaml: not UTF-8 text \(invalid start byte\)$"):
         load_study(path)
+
+
+def test_run_study_and_study_from_dict_name_an_argument_of_the_wrong_kind(tmp_path: Path) -> None:
+    from curvtrack.sweep.study import study_from_dict
+
+    with pytest.raises(TypeError, match=r"^`study` must be a Study \(see load_study\), but got \{"):
+        run_study({"name": "x"}, out=tmp_path / "o")  # type: ignore[arg-type]
+    assert not (tmp_path / "o").exists()  # nothing made for a call that cannot run
+    with pytest.raises(
+        StudyError, match=r"^the study must be a mapping of its keys, but got None$"
+    ):
+        study_from_dict(None)  # type: ignore[arg-type]
+    study = load_study(REPO / "studies" / "limits_grid.yaml")
+    with pytest.raises(
+        TypeError, match=r"^`workers` must be a whole number, but got workers='2'\.$"
+    ):
+        run_study(study, workers="2", out=tmp_path / "o")  # type: ignore[arg-type]

@@ -216,12 +216,66 @@ def test_summary_figures_are_consistent(paper_run: TrackResult) -> None:
         ({"max_steps": 0}, r"`max_steps >= 1` must hold"),
         ({"increment_small_deg": 2.0}, r"`increment_small_deg <= increment_large_deg` must hold"),
         ({"boundary_margin": -1.0}, r"`boundary_margin >= 0` must hold"),
-        ({"approach_tangent": "sideways"}, r"'sideways' is not a valid ApproachTangent"),
+        (
+            {"approach_tangent": "sideways"},
+            r"^`approach_tangent` must be one of current, desired, but got "
+            r"approach_tangent='sideways'\.$",
+        ),
+        ({"max_steps": True}, r"^`max_steps` must be a whole number, but got max_steps=True\.$"),
+        ({"theta_gain": "0.5"}, r"^`theta_gain` must be a number, but got theta_gain='0\.5'\.$"),
+        ({"step_rule_lookahead": None}, r"^`step_rule_lookahead` must be a number, but got "),
     ],
 )
 def test_settings_are_validated(change: dict, message: str) -> None:
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises((TypeError, ValueError), match=message):
         replace(TrackerSettings(), **change)
+
+
+def test_numpy_scalars_are_numbers_to_the_settings() -> None:
+    import numpy as np
+
+    settings = TrackerSettings(position_error_limit=np.float32(3.0), max_steps=np.int64(10))
+    assert settings.position_error_limit == 3.0
+    assert settings.max_steps == 10
+    assert type(settings.max_steps) is int
+
+
+@pytest.mark.parametrize(
+    ("lam0", "mu0", "error", "message"),
+    [
+        (
+            math.nan,
+            MU0,
+            ValueError,
+            r"^`lam0` and `mu0` must be finite \(rad\), but got \(lam0=nan",
+        ),
+        (LAM0, math.inf, ValueError, r"`lam0` and `mu0` must be finite .*mu0=inf\)\.$"),
+        # The arm stretched out straight: C on the edge of its reach, a singular pose.
+        (
+            0.0,
+            0.0,
+            InitialPoseError,
+            r"C at \(1000\.000, 0\.000\) mm, on the edge of the arm's reach",
+        ),
+    ],
+)
+def test_a_start_that_cannot_be_tracked_from_is_refused(
+    paper_arm: RRArm, lam0: float, mu0: float, error: type, message: str
+) -> None:
+    from curvtrack.paths import LinePath
+
+    line = LinePath((1000.0, 0.0), (0.0, 500.0))
+    with pytest.raises(error, match=message):
+        track(paper_arm, line, TrackerSettings(), lam0, mu0)
+
+
+def test_track_names_an_argument_of_the_wrong_kind(
+    paper_arm: RRArm, paper_path: PolynomialPath
+) -> None:
+    with pytest.raises(TypeError, match=r"^`settings` must be a TrackerSettings, but got \{"):
+        track(paper_arm, paper_path, {"theta_gain": 0.5}, LAM0, MU0)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match=r"^`path` must be a DesiredPath, but got 'paper'"):
+        track(paper_arm, "paper", TrackerSettings(), LAM0, MU0)  # type: ignore[arg-type]
 
 
 def test_every_open_choice_runs(paper_arm: RRArm, paper_path: PolynomialPath) -> None:

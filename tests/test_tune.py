@@ -598,3 +598,24 @@ def test_an_interrupt_keeps_the_trials_told(
     states = again.per_trial.set_index("trial")["state"]
     assert (states.loc[8:11] == "fail").all()  # the interrupted batch, not left running
     assert (states.loc[12:15] == "complete").all()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"trials": 0}, ValueError, r"^`trials >= 1` must hold, but got trials=0\.$"),
+        ({"trials": 1.5}, TypeError, r"^`trials` must be a whole number, but got trials=1\.5\.$"),
+        ({"workers": 0}, ValueError, r"^`workers >= 1` must hold, but got workers=0\.$"),
+    ],
+)
+def test_tune_names_a_bad_argument_before_making_its_folder(
+    kwargs: dict[str, object],
+    error: type,
+    message: str,
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+) -> None:
+    study = tuned(write_study, "tune: {{trials: 2}}\n")
+    with pytest.raises(error, match=message):
+        tune(study, out=tmp_path / "o", plot=False, **kwargs)  # type: ignore[arg-type]
+    assert not (tmp_path / "o").exists()

@@ -723,6 +723,8 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, object]) ->
     """
     result: dict[str, Any] = copy.deepcopy(dict(data))
     for dotted, value in overrides.items():
+        if not isinstance(dotted, str):
+            raise TypeError(f"an override's key must be a dotted string, but got {dotted!r}")
         parts = _split_key(dotted)
         node: Any = result
         for depth, part in enumerate(parts):
@@ -953,6 +955,10 @@ def build_run(config: TrackConfig) -> RunSetup:
 
 def run_track(config: TrackConfig) -> TrackResult:
     """Build and run one tracking run; setup problems are :class:`ConfigError`."""
+    if not isinstance(config, TrackConfig):
+        raise TypeError(
+            f"`config` must be a TrackConfig (see config_from_dict), but got {config!r}"
+        )
     setup = build_run(config)
     try:
         return track(setup.mechanism, setup.path, setup.settings, setup.lam0, setup.mu0)

@@ -73,6 +73,17 @@ def supports(mechanism: Mechanism, path: DesiredPath) -> bool:
     )
 
 
+def _require_support(mechanism: Mechanism, path: DesiredPath) -> None:
+    """A mechanism or path the compiled loop does not model is an error, not a run of the
+    wrong geometry (a subclass's own methods would be ignored)."""
+    if not supports(mechanism, path):
+        raise TypeError(
+            "the fast engine runs an RRArm on a PolynomialPath, CirclePath, LinePath or "
+            f"WaypointsPath (those classes exactly), but got ({type(mechanism).__name__}, "
+            f"{type(path).__name__}); use curvtrack.tracker.track"
+        )
+
+
 def encode_path(path: DesiredPath) -> FastPath:
     """The arrays of a path; kept in the path's memo, since a path does not change."""
     if "fast_path" not in path.memo:
@@ -209,6 +220,7 @@ def run_matrix(
     is called last before the loop starts (see ``sweep.lanes``)."""
     from curvtrack import _kernel as k
 
+    _require_support(arm, path)
     out = np.zeros((len(settings), k.N_RESULTS))
     encoded, l1, l2 = kernel_path(path), float(arm.l1), float(arm.l2)
     if entering is not None:
@@ -261,6 +273,7 @@ def _run(
     """The settings matrix of ``rows``, and the compiled loop's outcomes and trace."""
     from curvtrack import _kernel as k
 
+    _require_support(arm, path)
     settings = np.array(rows, dtype=float).reshape(-1, k.N_SETTINGS)
     out = np.zeros((len(settings), k.N_RESULTS))
     trace_out = np.zeros((trace_rows, 4))

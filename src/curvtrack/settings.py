@@ -8,6 +8,8 @@ from dataclasses import dataclass, fields
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
+from curvtrack._numbers import is_number, is_whole_number
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -92,16 +94,24 @@ class TrackerSettings:
     boundary_margin: float = 0.1
 
     def __post_init__(self) -> None:
+        for key in (*_POSITIVE, *_NON_NEGATIVE):
+            value = getattr(self, key)
+            if not is_number(value):
+                raise TypeError(f"`{key}` must be a number, but got {key}={value!r}.")
         for key in _POSITIVE:
             value = getattr(self, key)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
         for key in _NON_NEGATIVE:
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"`{key} >= 0` must hold, but got {key}={value!r}.")
-        if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
-            raise ValueError(f"`max_steps >= 1` must hold, but got max_steps={self.max_steps!r}.")
+        steps = self.max_steps
+        if not is_whole_number(steps):
+            raise TypeError(f"`max_steps` must be a whole number, but got max_steps={steps!r}.")
+        if not steps >= 1:
+            raise ValueError(f"`max_steps >= 1` must hold, but got max_steps={steps!r}.")
+        object.__setattr__(self, "max_steps", int(steps))
         if self.increment_small_deg > self.increment_large_deg:
             raise ValueError(
                 "`increment_small_deg <= increment_large_deg` must hold, but got "
@@ -111,7 +121,14 @@ class TrackerSettings:
         # Coerce strings to the enums so that configs may pass plain names.
         for f in fields(self):
             if f.name in _ENUMS:
-                object.__setattr__(self, f.name, _ENUMS[f.name](getattr(self, f.name)))
+                kind, value = _ENUMS[f.name], getattr(self, f.name)
+                try:
+                    object.__setattr__(self, f.name, kind(value))
+                except ValueError:
+                    choices = ", ".join(m.value for m in kind)
+                    raise ValueError(
+                        f"`{f.name}` must be one of {choices}, but got {f.name}={value!r}."
+                    ) from None
 
 
 _POSITIVE = (

@@ -90,6 +90,12 @@ def track(
     mu0: float,
 ) -> TrackResult:
     """Track ``path`` with ``mechanism`` from the pose ``(lam0, mu0)`` (radians)."""
+    if not isinstance(settings, TrackerSettings):
+        raise TypeError(f"`settings` must be a TrackerSettings, but got {settings!r}.")
+    if not isinstance(path, DesiredPath):
+        raise TypeError(f"`path` must be a DesiredPath, but got {path!r}.")
+    if not (math.isfinite(lam0) and math.isfinite(mu0)):
+        raise ValueError(f"`lam0` and `mu0` must be finite (rad), but got ({lam0=}, {mu0=}).")
     st = settings
     limit_e = st.position_error_limit
     limit_t = math.radians(st.tangential_error_limit_deg)
@@ -103,6 +109,13 @@ def track(
 
     lam, mu = lam0, mu0
     cx, cy = mechanism.position(lam, mu)
+    margin = mechanism.reach_margin(cx, cy)
+    if not margin > 0.0:
+        # On the edge of the reach the pose is singular: no speed ratio there is finite.
+        raise InitialPoseError(
+            f"the initial pose puts C at ({cx:.3f}, {cy:.3f}) mm, on the edge of the arm's "
+            f"reach ({margin=:.3g} mm), where the pose is singular"
+        )
     u = path.closest(cx, cy)
     e, speed = path._at_speed(u)  # speed: the path's, mm per unit of u, at E
     err = math.hypot(cx - e.x, cy - e.y)

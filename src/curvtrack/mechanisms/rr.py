@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from curvtrack._numbers import is_number
 from curvtrack.speed_ratios import SpeedRatios, rr_speed_ratios
 
 
@@ -27,6 +28,8 @@ class RRArm:
     def __post_init__(self) -> None:
         for key in ("l1", "l2"):
             value = getattr(self, key)
+            if not is_number(value):
+                raise TypeError(f"`{key}` must be a number (mm), but got {key}={value!r}.")
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from curvtrack._numbers import is_number
+from curvtrack.paths._checks import require_finite
 from curvtrack.paths.base import DesiredPath
 
 
@@ -23,8 +25,21 @@ class PolynomialPath(DesiredPath):
         *,
         name: str = "polynomial",
     ) -> None:
+        if isinstance(coefficients, str | bytes):  # its characters are no coefficients
+            raise TypeError(f"`coefficients` must be a list of numbers, but got {coefficients!r}.")
         if len(coefficients) == 0:
             raise ValueError("`coefficients` must hold at least one value, but got [].")
+        for key, values in (
+            ("coefficients", coefficients),
+            ("x_start", [x_start]),
+            ("x_end", [x_end]),
+        ):
+            bad = next((v for v in values if not is_number(v)), None)
+            if bad is not None:
+                raise TypeError(f"`{key}` must hold numbers, but got {bad!r}.")
+        require_finite(
+            coefficients=tuple(float(c) for c in coefficients), x_start=x_start, x_end=x_end
+        )
         if x_start == x_end:
             raise ValueError(f"`x_start != x_end` must hold, but got ({x_start=}, {x_end=}).")
         self.coefficients = tuple(float(c) for c in coefficients)

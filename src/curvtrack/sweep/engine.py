@@ -368,8 +368,12 @@ def run_study(
     (:data:`POOL_STARTUP_S`) they run in this process, unless a pool is kept from an
     earlier sweep; a pool started stays for the next sweep (:func:`close_pool` ends it).
     """
+    if not isinstance(study, Study):
+        raise TypeError(f"`study` must be a Study (see load_study), but got {study!r}.")
     if engine not in ENGINES:
         raise ValueError(f"`engine` must be one of {ENGINES}, but got {engine!r}.")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise TypeError(f"`workers` must be a whole number, but got {workers=}.")
     fast_lane = engine == "fast" and runner is run_batch
     if runner is run_batch:
         runner = functools.partial(run_batch, engine=engine)

@@ -567,6 +567,8 @@ def study_from_dict(
     data: Mapping[str, Any], *, source: Path | None = None, text: str | None = None
 ) -> Study:
     """A study from its mapping form; relative files resolve against ``source``'s folder."""
+    if not isinstance(data, Mapping):
+        raise StudyError(f"the study must be a mapping of its keys, but got {data!r}")
     unknown = sorted(set(data) - set(_TOP_KEYS))
     if unknown:
         raise StudyError(f"unknown key {unknown[0]!r}; valid keys: {', '.join(_TOP_KEYS)}")

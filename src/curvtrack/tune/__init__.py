@@ -33,15 +33,19 @@ def tune(
     from curvtrack.tune.engine import Tuner, run_workers
     from curvtrack.tune.report import collect, write_outputs
 
+    # Checked before the study's folders are made.
+    for key, value in (("trials", trials), ("workers", workers)):
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"`{key}` must be a whole number, but got {key}={value!r}.")
+        if value < 1:
+            raise ValueError(f"`{key} >= 1` must hold, but got {key}={value!r}.")
     if not isinstance(study, Study):
         study = load_study(study)
     folder = Path("runs") / study.name if out is None else Path(out)
     tuner = Tuner(study, out=folder, storage=storage)
     count = tuner.spec.trials if trials is None else trials
-    if count < 1 or workers < 1:
-        raise ValueError(
-            f"`trials >= 1` and `workers >= 1` must hold, but got ({count=}, {workers=})."
-        )
     try:
         told = run_workers(tuner, trials=count, workers=workers, progress=progress)
     except KeyboardInterrupt:

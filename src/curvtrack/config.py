@@ -888,14 +888,26 @@ def check_reach(config: TrackConfig) -> None:
     """The checks of :func:`build_run` that its mechanism and path alone decide: the path
     starts inside the arm's reach, and on the named elbow branch when there is one. A study
     that varies tracker values only fails all its runs when these fail."""
-    _arm_path_pose(config)
+    _placement(config)
 
 
-def _arm_path_pose(
-    config: TrackConfig,
-) -> tuple[RRArm, DesiredPath, float, float, str, str, str]:
-    """The arm, the path, the initial pose (rad), the key and the words for the pose in
-    messages, and the reach in words."""
+@dataclasses.dataclass(frozen=True, kw_only=True, slots=True)
+class _Placement:
+    """A config's arm and path with the initial pose (rad) they give, and the words that
+    :func:`build_run`'s messages need: the key the pose comes from, the pose and the
+    reach."""
+
+    arm: RRArm
+    path: DesiredPath
+    lam0: float
+    mu0: float
+    pose_key: str
+    pose: str
+    reach: str
+
+
+def _placement(config: TrackConfig) -> _Placement:
+    """The checks of :func:`check_reach`, and what passes them."""
     mc = config.mechanism
     try:
         arm = mc._build()
@@ -924,33 +936,35 @@ def _arm_path_pose(
         lam0, mu0 = math.radians(mc.lambda0_deg), math.radians(mc.mu0_deg)
         pose_key = "mechanism"
         pose = f"the initial pose lambda0_deg={mc.lambda0_deg!r}, mu0_deg={mc.mu0_deg!r}"
-    return arm, path, lam0, mu0, pose_key, pose, reach
+    return _Placement(
+        arm=arm, path=path, lam0=lam0, mu0=mu0, pose_key=pose_key, pose=pose, reach=reach
+    )
 
 
 def build_run(config: TrackConfig) -> RunSetup:
     """The mechanism, path, settings and initial pose of a config, checked together: the
     path must start inside the arm's reach and the initial pose put C within the position
     error limit of the path."""
-    arm, path, lam0, mu0, pose_key, pose, reach = _arm_path_pose(config)
-    settings = config.tracker
-    cx, cy = arm.position(lam0, mu0)
+    placed = _placement(config)
+    arm, path, settings = placed.arm, placed.path, config.tracker
+    cx, cy = arm.position(placed.lam0, placed.mu0)
     margin = arm.reach_margin(cx, cy)
     if margin <= settings.boundary_margin:
         raise ConfigError(
-            pose_key,
-            f"{pose} puts C at ({cx:.6g}, {cy:.6g}) mm, {margin:.3g} mm from the edge of the "
-            f"reach {reach}, within tracker.boundary_margin={settings.boundary_margin!r} mm: "
-            "the run would end at once",
+            placed.pose_key,
+            f"{placed.pose} puts C at ({cx:.6g}, {cy:.6g}) mm, {margin:.3g} mm from the edge "
+            f"of the reach {placed.reach}, within "
+            f"tracker.boundary_margin={settings.boundary_margin!r} mm: the run would end at once",
         )
     ex, ey = path.point(path.closest(cx, cy))
     err = math.hypot(cx - ex, cy - ey)
     if err > settings.position_error_limit:
         raise ConfigError(
-            pose_key,
-            f"{pose} puts C at ({cx:.6g}, {cy:.6g}) mm, {err:.6g} mm from the path, more than "
-            f"tracker.position_error_limit={settings.position_error_limit!r} mm",
+            placed.pose_key,
+            f"{placed.pose} puts C at ({cx:.6g}, {cy:.6g}) mm, {err:.6g} mm from the path, more "
+            f"than tracker.position_error_limit={settings.position_error_limit!r} mm",
         )
-    return RunSetup(mechanism=arm, path=path, settings=settings, lam0=lam0, mu0=mu0)
+    return RunSetup(mechanism=arm, path=path, settings=settings, lam0=placed.lam0, mu0=placed.mu0)
 
 
 def run_track(config: TrackConfig) -> TrackResult:

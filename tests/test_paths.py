@@ -6,6 +6,7 @@ import itertools
 import math
 import random
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -636,10 +637,54 @@ def test_a_repeated_global_search_gives_what_a_fresh_path_gives(
             TypeError,
             r"^`coefficients` must be a list of numbers, but got '12'\.$",
         ),
-        (([1.0, "2"], 0.0, 1.0), TypeError, r"^`coefficients` must hold numbers, but got '2'\.$"),
-        (([1.0], True, 1.0), TypeError, r"^`x_start` must hold numbers, but got True\.$"),
+        (
+            ([1.0, "2"], 0.0, 1.0),
+            TypeError,
+            r"^`coefficients\[1\]` must be a number, but got coefficients\[1\]='2'\.$",
+        ),
+        (([1.0], True, 1.0), TypeError, r"^`x_start` must be a number, but got x_start=True\.$"),
     ],
 )
 def test_a_polynomial_path_checks_its_numbers(args: tuple, error: type, message: str) -> None:
     with pytest.raises(error, match=message):
         PolynomialPath(*args)
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: CirclePath((0.0, 0.0, 0.0), 100.0, 0.0, 90.0), r"^`center` must be a point"),
+        (lambda: CirclePath((0.0,), 100.0, 0.0, 90.0), r"^`center` must be a point .*\(0\.0,\)"),
+        (lambda: CirclePath("ab", 100.0, 0.0, 90.0), r"^`center` .*center='ab'\.$"),
+        (lambda: CirclePath((0.0, 0.0), "100", 0.0, 90.0), r"^`radius` must be a number"),
+        (lambda: CirclePath((0.0, 0.0), 100.0, None, 90.0), r"^`start_deg` must be a number"),
+        (lambda: CirclePath((0.0, 0.0), 100.0, 0.0, True), r"^`sweep_deg` .*sweep_deg=True\.$"),
+        (lambda: LinePath((0.0, 0.0, 0.0), (1.0, 1.0)), r"^`start` must be a point"),
+        (lambda: LinePath((0.0, 0.0), 5.0), r"^`end` must be a point .*end=5\.0\.$"),
+        (lambda: LinePath(("a", "b"), (1.0, 1.0)), r"^`start` .*start=\('a', 'b'\)\.$"),
+        (lambda: WaypointsPath("abc"), r"^`points` must be a list of points .*'abc'\.$"),
+        (lambda: WaypointsPath(5), r"^`points` must be a list of points .*got 5\.$"),
+        (lambda: WaypointsPath([(0, 0), (1, "x")]), r"^`points\[1\]` .*points\[1\]=\(1, 'x'\)"),
+        (lambda: WaypointsPath([(0, 0), (1, 1, 1)]), r"^`points\[1\]` must be a point"),
+    ],
+)
+def test_a_path_names_an_argument_of_the_wrong_kind(build: Any, message: str) -> None:
+    """Not ``too many values to unpack``, nor a path built from a text's characters."""
+    with pytest.raises(TypeError, match=message):
+        build()
+
+
+def test_a_path_takes_points_as_tuples_lists_or_arrays() -> None:
+    """The same path from any pair of numbers, numpy's included."""
+    circle = CirclePath((10.0, -5.0), 100.0, 30.0, 90.0)
+    for center in ([10, -5], np.array([10.0, -5.0]), (np.int64(10), np.float32(-5.0))):
+        other = CirclePath(center, np.float64(100.0), 30, 90)
+        assert other.center == circle.center
+        assert all(isinstance(v, float) for v in other.center)
+        assert other.at(0.7) == circle.at(0.7)
+    line = LinePath((0.0, 0.0), (3.0, 4.0))
+    assert LinePath([0, 0], np.array([3, 4])).at(2.5) == line.at(2.5)
+    spline = WaypointsPath([(0.0, 0.0), (50.0, 20.0), (100.0, 0.0)])
+    array = WaypointsPath(np.array([[0, 0], [50, 20], [100, 0]]))
+    assert array.points == spline.points
+    assert array.at(33.0) == spline.at(33.0)

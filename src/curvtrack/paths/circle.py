@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from curvtrack.paths._checks import require_finite
+from curvtrack.paths._checks import as_point, require_finite, require_numbers
 from curvtrack.paths.base import DesiredPath, PathPoint
 
 __all__ = ["CirclePath"]
@@ -31,7 +31,8 @@ class CirclePath(DesiredPath):
         *,
         name: str = "circle",
     ) -> None:
-        cx, cy = center
+        cx, cy = as_point("center", center)
+        require_numbers(radius=radius, start_deg=start_deg, sweep_deg=sweep_deg)
         require_finite(center=(cx, cy), radius=radius, start_deg=start_deg, sweep_deg=sweep_deg)
         if not radius > 0.0:
             raise ValueError(f"`radius > 0` must hold, but got radius={radius!r}.")
@@ -39,7 +40,7 @@ class CirclePath(DesiredPath):
             raise ValueError(f"`sweep_deg != 0` must hold, but got sweep_deg={sweep_deg!r}.")
         if abs(sweep_deg) > 360.0:
             raise ValueError(f"`|sweep_deg| <= 360` must hold, but got sweep_deg={sweep_deg!r}.")
-        self.center = (float(cx), float(cy))
+        self.center = (cx, cy)
         self.radius = float(radius)
         self.start_deg = float(start_deg)
         self.sweep_deg = float(sweep_deg)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from curvtrack.paths._checks import require_finite
+from curvtrack.paths._checks import as_point, require_finite
 from curvtrack.paths.base import DesiredPath, PathPoint
 
 __all__ = ["LinePath"]
@@ -20,8 +20,8 @@ class LinePath(DesiredPath):
         *,
         name: str = "line",
     ) -> None:
-        x0, y0 = start
-        x1, y1 = end
+        x0, y0 = as_point("start", start)
+        x1, y1 = as_point("end", end)
         require_finite(start=(x0, y0), end=(x1, y1))
         if (x0, y0) == (x1, y1):
             raise ValueError(f"`start != end` must hold, but got start={start!r}, end={end!r}.")

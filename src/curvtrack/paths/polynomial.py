@@ -5,8 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from curvtrack._numbers import is_number
-from curvtrack.paths._checks import require_finite
+from curvtrack.paths._checks import require_finite, require_numbers
 from curvtrack.paths.base import DesiredPath
 
 
@@ -29,14 +28,8 @@ class PolynomialPath(DesiredPath):
             raise TypeError(f"`coefficients` must be a list of numbers, but got {coefficients!r}.")
         if len(coefficients) == 0:
             raise ValueError("`coefficients` must hold at least one value, but got [].")
-        for key, values in (
-            ("coefficients", coefficients),
-            ("x_start", [x_start]),
-            ("x_end", [x_end]),
-        ):
-            bad = next((v for v in values if not is_number(v)), None)
-            if bad is not None:
-                raise TypeError(f"`{key}` must hold numbers, but got {bad!r}.")
+        coefficient = {f"coefficients[{i}]": c for i, c in enumerate(coefficients)}
+        require_numbers(**coefficient, x_start=x_start, x_end=x_end)
         require_finite(
             coefficients=tuple(float(c) for c in coefficients), x_start=x_start, x_end=x_end
         )

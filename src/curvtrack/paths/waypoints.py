@@ -6,11 +6,12 @@ import bisect
 import csv
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from curvtrack.paths._checks import as_point
 from curvtrack.paths.base import DesiredPath
 
 __all__ = ["WaypointsPath", "read_waypoints_csv"]
@@ -32,7 +33,10 @@ class WaypointsPath(DesiredPath):
     """
 
     def __init__(self, points: Sequence[tuple[float, float]], *, name: str = "waypoints") -> None:
-        pts = [(float(x), float(y)) for x, y in points]
+        given: object = points  # checked as what it is, whatever the annotation says
+        if isinstance(given, str | bytes) or not isinstance(given, Iterable):
+            raise TypeError(f"`points` must be a list of points (x, y) in mm, but got {given!r}.")
+        pts = [as_point(f"points[{i}]", p) for i, p in enumerate(points)]
         _check_points(pts)
         self.points = tuple(pts)
         chords = [math.dist(p, q) for p, q in itertools.pairwise(pts)]

@@ -449,6 +449,15 @@ def _case(path: dict[str, object] | None = None, **sections: object) -> dict[str
         (
             _case(
                 path={
+                    "type": "waypoints",
+                    "points": [[700.0, 0.0], [700.0, 1e-300], [700.0, 2e-300], [710.0, 10.0]],
+                }
+            ),
+            r"path\.points: `points` give a spline whose arithmetic overflows",
+        ),
+        (
+            _case(
+                path={
                     "type": "circle",
                     "center": [500.0, 0.0],
                     "radius": 0.0,

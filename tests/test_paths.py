@@ -452,6 +452,25 @@ def test_closed_spline_seam_belongs_to_the_start() -> None:
         ),
         ([(0.0, 0.0), (1.0, 1.0), (0.0, 0.0)], r"`points` must hold at least three distinct"),
         ([(0.0, 0.0), (5.0, 0.0), (1.0, 0.0)], r"`points` must not double back, but the spline"),
+        # Steps far shorter than the others, or points near the floats' limits: the
+        # spline's arithmetic overflows (in scipy's solve, or in its speed), not silently.
+        (
+            [(700.0, 0.0), (700.0, 1e-300), (700.0, 2e-300), (710.0, 10.0)],
+            r"^`points` give a spline whose arithmetic overflows: its shortest step, "
+            r"points\[0\] to points\[1\], is 1e-300 mm, its longest 14\.1 mm\.$",
+        ),
+        (
+            [(0.0, 0.0), (1e-300, 0.0), (1.0, 1.0), (2.0, 0.0)],
+            r"overflows: its shortest step, points\[0\] to points\[1\], is 1e-300 mm",
+        ),
+        (  # a loop: scipy's coefficients are finite, the speed overflows
+            [(0.0, 0.0), (1e-300, 0.0), (1.0, 1.0), (0.0, 0.0)],
+            r"overflows: its shortest step, points\[0\] to points\[1\], is 1e-300 mm",
+        ),
+        (
+            [(0.0, 0.0), (1e200, 0.0), (1e200, 1e200), (0.0, 1e200)],
+            r"overflows: .* is 1e\+200 mm, its longest 1e\+200 mm\.$",
+        ),
     ],
 )
 def test_spline_validation(points: list, match: str) -> None:

@@ -50,9 +50,17 @@ class WaypointsPath(DesiredPath):
         else:
             from scipy.interpolate import CubicSpline  # only where a spline is built
 
-            spline = CubicSpline(
-                np.array(knots), np.array(pts), bc_type="periodic" if closed else "natural"
-            )
+            # Steps far shorter than the others overflow the spline's arithmetic: that is
+            # reported below, with the points at fault, not as scipy's warnings and errors.
+            with np.errstate(all="ignore"):
+                try:
+                    spline = CubicSpline(
+                        np.array(knots), np.array(pts), bc_type="periodic" if closed else "natural"
+                    )
+                except ValueError:  # scipy's check of its own arrays, for infs or NaNs
+                    spline = None
+            if spline is None or not np.isfinite(spline.c).all():
+                raise ValueError(_overflow(chords))
             c = spline.c  # indexed (power from 3 down to 0, segment, coordinate)
             coefficients = [_segment(c[:, k, 0], c[:, k, 1]) for k in range(len(chords))]
             knots = [float(v) for v in spline.x]
@@ -111,19 +119,38 @@ def _check_points(pts: list[tuple[float, float]]) -> None:
         )
 
 
+def _overflow(chords: list[float]) -> str:
+    """Why a spline's arithmetic overflowed, in the points' terms: steps far shorter than
+    the others (or points at the edge of the floats' range)."""
+    k = min(range(len(chords)), key=chords.__getitem__)
+    return (
+        f"`points` give a spline whose arithmetic overflows: its shortest step, points[{k}] "
+        f"to points[{k + 1}], is {chords[k]:.3g} mm, its longest {max(chords):.3g} mm."
+    )
+
+
 def _check_speed(knots: tuple[float, ...], coefficients: tuple[_Coefficients, ...]) -> None:
     """Reject a spline whose speed vanishes: points that double back give a cusp."""
+    chords = [b - a for a, b in itertools.pairwise(knots)]
     for k, (a3, a2, a1, _, b3, b2, b1, _) in enumerate(coefficients):
-        h = knots[k + 1] - knots[k]
-        dx, dy = np.array([3.0 * a3, 2.0 * a2, a1]), np.array([3.0 * b3, 2.0 * b2, b1])
-        speed2 = np.polyadd(np.polymul(dx, dx), np.polymul(dy, dy))
-        # The minimum of the squared speed is at an end or where its derivative vanishes.
-        candidates = [0.0, h]
-        derivative = np.polyder(speed2)
-        if np.any(derivative != 0.0):
-            roots = np.roots(np.trim_zeros(derivative, "f"))
-            candidates += [float(r.real) for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < h]
-        lowest = min(float(np.polyval(speed2, s)) for s in candidates)
+        h = chords[k]
+        # An overflow shows as a speed that is not finite, reported below.
+        with np.errstate(all="ignore"):
+            dx, dy = np.array([3.0 * a3, 2.0 * a2, a1]), np.array([3.0 * b3, 2.0 * b2, b1])
+            speed2 = np.polyadd(np.polymul(dx, dx), np.polymul(dy, dy))
+            if not np.isfinite(speed2).all():
+                raise ValueError(_overflow(chords))
+            # The minimum of the squared speed is at an end or where its derivative vanishes.
+            candidates = [0.0, h]
+            derivative = np.polyder(speed2)
+            if np.any(derivative != 0.0):
+                roots = np.roots(np.trim_zeros(derivative, "f"))
+                candidates += [
+                    float(r.real) for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < h
+                ]
+            lowest = min(float(np.polyval(speed2, s)) for s in candidates)
+        if not math.isfinite(lowest):
+            raise ValueError(_overflow(chords))
         if lowest < _MIN_SPEED**2:
             raise ValueError(
                 f"`points` must not double back, but the spline has a cusp between "

@@ -19,6 +19,7 @@ import yaml
 
 from curvtrack.cli import main
 from curvtrack.reproduce import reproduce
+from curvtrack.sweep import designs
 from curvtrack.sweep.study import METRICS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -222,6 +223,11 @@ def test_a_base_setting_that_cannot_run_is_left_out_of_the_overlay_with_a_note(
             "a log range needs `low > 0`",
         ),
         ("name: [\n", "malformed YAML"),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters:\n  tracker.theta_gain: {{low: 0.1, high: 0.9, num: 2.0}}\n",
+            "parameters.tracker.theta_gain.num: must be a whole number, but got 2.0",
+        ),
     ],
 )
 def test_bad_studies_exit_2_with_one_line(
@@ -234,6 +240,47 @@ def test_bad_studies_exit_2_with_one_line(
     assert err.count("\n") == 1
     assert message in err
     assert err.startswith("curvtrack: error:")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (
+            "parameters:\n  tracker.theta_gain: {{low: 0.1, high: 0.9, num: 101}}\n",
+            "parameters: the study would have 101 runs (a grid of tracker.theta_gain 101 "
+            "values, on 1 path), more than the 100 a sweep holds",
+        ),
+        (
+            "design: {{type: sobol, samples: 51}}\n"
+            "paths: [{configs}/paths/sine.yaml, {configs}/paths/circle.yaml]\n"
+            "parameters:\n  tracker.theta_gain: {{low: 0.1, high: 0.9}}\n",
+            "design.samples: the study would have 102 runs (51 samples on 2 paths), more than",
+        ),
+    ],
+)
+def test_a_study_of_more_runs_than_a_sweep_holds_is_refused_before_any_file(
+    tmp_path: Path,
+    body: str,
+    message: str,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A slip (a `num` of 1e9) would fill the memory before the first run; the limit is
+    lowered here so that the test cannot, whatever the code does."""
+    monkeypatch.setattr(designs, "MAX_RUNS", 100)
+    study = tmp_path / "big.yaml"
+    study.write_text(
+        f"name: big\nbase: {{configs}}/paper_table1.yaml\n{body}".format(configs=CONFIGS)
+    )
+    assert main(["sweep", str(study), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith(f"curvtrack: error: {message}")
+    assert not (tmp_path / "o").exists()
+    # Tuning never makes the design's points: its own checks speak.
+    assert main(["tune", str(study), "--trials", "1", "--out", str(tmp_path / "t")]) == 2
+    assert "the study has no `tune` section" in capsys.readouterr().err
 
 
 # -- resume in a real process ----------------------------------------------------------------

@@ -8,7 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from curvtrack.sweep import designs
 from curvtrack.sweep.designs import (
+    MAX_RUNS,
     Categorical,
     GridDesign,
     ListDesign,
@@ -262,3 +264,41 @@ def test_a_categoricals_column_is_each_points_value() -> None:
     units = np.concatenate([np.random.default_rng(5).random(1000), [0.0, 0.25, 0.999999]])
     expected = [values[min(int(u * len(values)), len(values) - 1)] for u in units.tolist()]
     assert parameter.from_units(units) == expected
+
+
+def test_a_design_is_counted_against_the_runs_a_sweep_holds(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Counted without making the points, exactly at the limit: a grid's product of
+    sizes (a step's count included), a sampled design's samples, a list's runs, times the
+    paths; a range with no grid is not counted (making the points says why)."""
+    assert MAX_RUNS == 5_000_000
+    monkeypatch.setattr(designs, "MAX_RUNS", 100)
+    ten = Range(name="a", low=0.0, high=9.0, step=1.0)  # 0, 1, ..., 9
+    assert ten.grid_size() == len(ten.grid()) == 10
+    grid = GridDesign()
+    assert grid.size_problem([ten, Categorical(name="b", values=tuple(range(10)))], 1) is None
+    message = grid.size_problem([ten, Range(name="b", low=0.0, high=1.0, num=5)], 3)
+    assert message == (
+        "parameters: the study would have 150 runs (a grid of a 10, b 5 values, on 3 paths), "
+        "more than the 100 a sweep holds (it keeps every run's summary row in memory, some "
+        "3.5 kB a run); split it into several studies"
+    )
+    assert grid.size_problem([ten, Range(name="b", low=0.0, high=1.0)], 50) is None
+    assert RandomDesign(samples=50).size_problem([ten], 2) is None
+    assert RandomDesign(samples=51).size_problem([ten], 2) == (
+        "design.samples: the study would have 102 runs (51 samples on 2 paths), more than the "
+        "100 a sweep holds (it keeps every run's summary row in memory, some 3.5 kB a run); "
+        "split it into several studies"
+    )
+    assert QMCDesign(samples=101, method="lhs").size_problem([ten], 1) is not None
+    runs = ListDesign(runs=tuple({"a": k} for k in range(101)))
+    assert runs.size_problem([], 1) is not None
+    assert runs.size_problem([], 1).startswith("design.runs: the study would have 101 runs")
+    assert ListDesign(runs=runs.runs[:100]).size_problem([], 1) is None
+
+
+def test_a_steps_count_does_not_overflow() -> None:
+    tiny = Range(name="a", low=0.0, high=1.0, step=1e-320)
+    assert tiny.grid_size() == 2**62 + 1
+    assert GridDesign().size_problem([tiny], 1) is not None

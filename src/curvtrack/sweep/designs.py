@@ -21,6 +21,7 @@ from typing import Any, ClassVar, cast
 import numpy as np
 
 __all__ = [
+    "MAX_RUNS",
     "Categorical",
     "Design",
     "GridDesign",
@@ -52,6 +53,9 @@ class Categorical:
 
     def grid(self) -> list[Value]:
         return list(self.values)
+
+    def grid_size(self) -> int:
+        return len(self.values)
 
     def from_unit(self, u: float) -> Value:
         return self.from_units(np.array([u]))[0]
@@ -108,9 +112,18 @@ class Range:
         # Round away float noise so that equal settings hash equally across designs.
         return float(f"{value:.12g}")
 
+    def grid_size(self) -> int | None:
+        """How many values :meth:`grid` gives at most (fewer where the cast makes two
+        equal), without making them; None without `num` or `step` (no grid)."""
+        if self.step is not None:
+            # A step too small for the span's floats counts as 2**62 values: no grid.
+            return math.floor(min((self.high - self.low) / self.step + 1e-9, 2.0**62)) + 1
+        return self.num
+
     def grid(self) -> list[Value]:
         if self.step is not None:
-            count = math.floor((self.high - self.low) / self.step + 1e-9) + 1
+            count = self.grid_size()
+            assert count is not None
             values = [self.low + k * self.step for k in range(count)]
         elif self.num is not None:
             space = np.geomspace if self.log else np.linspace
@@ -214,12 +227,17 @@ def parse_parameter(name: str, spec: Any) -> Parameter:
             v = spec[key]
             if isinstance(v, bool) or not isinstance(v, int | float):
                 raise StudyError(f"{where}.{key}: must be a number, but got {v!r}")
-        for key, kind in (("log", bool), ("int", bool), ("num", int), ("step", int | float)):
+        for key, kind, words in (
+            ("log", bool, "true or false"),
+            ("int", bool, "true or false"),
+            ("num", int, "a whole number"),
+            ("step", int | float, "a number"),
+        ):
             if key in spec and (
                 not isinstance(spec[key], kind)
                 or (kind is not bool and isinstance(spec[key], bool))
             ):
-                raise StudyError(f"{where}.{key}: wrong type, got {spec[key]!r}")
+                raise StudyError(f"{where}.{key}: must be {words}, but got {spec[key]!r}")
         return Range(
             name=name,
             low=float(spec["low"]),
@@ -240,6 +258,12 @@ class Design(ABC):
     @abstractmethod
     def points(self, parameters: Sequence[Parameter]) -> list[dict[str, Value]]: ...
 
+    @abstractmethod
+    def size_problem(self, parameters: Sequence[Parameter], paths: int) -> str | None:
+        """Why the study's runs, its points on each of ``paths`` paths, would be more than
+        :data:`MAX_RUNS`, counted without making the points; None when they are not (or
+        cannot be counted yet: a range without a grid, an error :meth:`points` reports)."""
+
     @property
     def seed(self) -> int | None:
         return None
@@ -249,12 +273,41 @@ class Design(ABC):
     keys_are_parameters: ClassVar[bool] = True
 
 
+#: The most runs a study may have. A sweep keeps every run's summary row in memory, some
+#: 3.5 kB a run (its config text, id and metrics): about 17 GB at this limit. A design past
+#: it is a slip (a `num` of 1e9), which would fill the memory before the first run.
+MAX_RUNS = 5_000_000
+
+
+def _on_paths(paths: int) -> str:
+    return "on 1 path" if paths == 1 else f"on {paths} paths"
+
+
+def _too_many(key: str, runs: int, what: str) -> str | None:
+    if runs <= MAX_RUNS:
+        return None
+    return (
+        f"{key}: the study would have {runs:,} runs ({what}), more than the {MAX_RUNS:,} a "
+        "sweep holds (it keeps every run's summary row in memory, some 3.5 kB a run); "
+        "split it into several studies"
+    )
+
+
 @dataclass(frozen=True, kw_only=True)
 class GridDesign(Design):
     def points(self, parameters: Sequence[Parameter]) -> list[dict[str, Value]]:
         names = [p.name for p in parameters]
         axes = [p.grid() for p in parameters]
         return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*axes)]
+
+    def size_problem(self, parameters: Sequence[Parameter], paths: int) -> str | None:
+        sizes = [p.grid_size() for p in parameters]
+        known = [size for size in sizes if size is not None]
+        if len(known) < len(sizes):
+            return None
+        counts = ", ".join(f"{p.name} {size:,}" for p, size in zip(parameters, known, strict=True))
+        what = f"a grid of {counts} values, {_on_paths(paths)}"
+        return _too_many("parameters", math.prod(known) * paths, what)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -269,6 +322,10 @@ class _SampledDesign(Design):
     @property
     def seed(self) -> int | None:
         return self.seed_value
+
+    def size_problem(self, parameters: Sequence[Parameter], paths: int) -> str | None:
+        what = f"{self.samples:,} samples {_on_paths(paths)}"
+        return _too_many("design.samples", self.samples * paths, what)
 
     @abstractmethod
     def _unit(self, dim: int) -> np.ndarray: ...
@@ -333,6 +390,10 @@ class ListDesign(Design):
 
     def points(self, parameters: Sequence[Parameter]) -> list[dict[str, Value]]:
         return [dict(run) for run in self.runs]
+
+    def size_problem(self, parameters: Sequence[Parameter], paths: int) -> str | None:
+        what = f"{len(self.runs):,} listed {_on_paths(paths)}"
+        return _too_many("design.runs", len(self.runs) * paths, what)
 
 
 def parse_design(spec: Any) -> Design:

@@ -381,6 +381,7 @@ def run_study(
     if workers < 1:
         raise ValueError(f"`workers >= 1` must hold, but got {workers=}.")
     out = Path("runs") / study.name if out is None else Path(out)
+    total = len(study.points()) * len(study.paths)  # a design too large fails here
     store = ResultsStore(out)
     if fresh:
         store.clear()
@@ -388,7 +389,6 @@ def run_study(
     startup = float(os.environ.get("CURVTRACK_POOL_STARTUP_S", POOL_STARTUP_S))
     # Runs whose settings vary more than tracker values go to worker processes; start
     # them now, while the study expands, when they will pay for themselves.
-    total = len(study.points()) * len(study.paths)
     all_slow = not fast_lane or any(
         not name.startswith("tracker.") for name in study.parameter_names
     )

@@ -116,7 +116,12 @@ class Study:
         return names
 
     def points(self) -> list[dict[str, Value]]:
+        """The design's settings, made on first use (tuning never makes them): a design
+        of more runs than :data:`~curvtrack.sweep.designs.MAX_RUNS` is an error first."""
         if not self._points:
+            too_many = self.design.size_problem(self.parameters, len(self.paths))
+            if too_many is not None:
+                raise StudyError(too_many)
             self._points.extend(self.design.points(self.parameters))
         return self._points
 

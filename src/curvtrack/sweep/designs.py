@@ -116,7 +116,8 @@ class Range:
         """How many values :meth:`grid` gives at most (fewer where the cast makes two
         equal), without making them; None without `num` or `step` (no grid)."""
         if self.step is not None:
-            # A step too small for the span's floats counts as 2**62 values: no grid.
+            # A step too small for the span's floats counts as 2**62 values, more than any
+            # study may have (the float itself may be infinite).
             return math.floor(min((self.high - self.low) / self.step + 1e-9, 2.0**62)) + 1
         return self.num
 

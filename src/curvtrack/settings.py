@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
-from curvtrack._numbers import is_number, is_whole_number
+from curvtrack._numbers import is_whole_number, require_numbers
 
 if TYPE_CHECKING:
     import numpy as np
@@ -94,10 +94,7 @@ class TrackerSettings:
     boundary_margin: float = 0.1
 
     def __post_init__(self) -> None:
-        for key in (*_POSITIVE, *_NON_NEGATIVE):
-            value = getattr(self, key)
-            if not is_number(value):
-                raise TypeError(f"`{key}` must be a number, but got {key}={value!r}.")
+        require_numbers(**{key: getattr(self, key) for key in (*_POSITIVE, *_NON_NEGATIVE)})
         for key in _POSITIVE:
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):

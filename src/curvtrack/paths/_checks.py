@@ -7,7 +7,7 @@ import math
 
 from curvtrack._numbers import is_number
 
-__all__ = ["as_point", "require_finite", "require_numbers"]
+__all__ = ["as_point", "require_finite"]
 
 
 def require_finite(**values: float | tuple[float, ...]) -> None:
@@ -16,14 +16,6 @@ def require_finite(**values: float | tuple[float, ...]) -> None:
         numbers = value if isinstance(value, tuple) else (value,)
         if not all(math.isfinite(v) for v in numbers):
             raise ValueError(f"`{key}` must be finite, but got {key}={value!r}.")
-
-
-def require_numbers(**values: object) -> None:
-    """Raise ``TypeError`` naming the first keyword whose value is no real number (a bool is
-    none; numpy's scalars are)."""
-    for key, value in values.items():
-        if not is_number(value):
-            raise TypeError(f"`{key}` must be a number, but got {key}={value!r}.")
 
 
 def as_point(key: str, value: object) -> tuple[float, float]:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 
-from curvtrack.paths._checks import as_point, require_finite, require_numbers
+from curvtrack._numbers import require_numbers
+from curvtrack.paths._checks import as_point, require_finite
 from curvtrack.paths.base import DesiredPath, PathPoint
 
 __all__ = ["CirclePath"]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from curvtrack.paths._checks import require_finite, require_numbers
+from curvtrack._numbers import require_numbers
+from curvtrack.paths._checks import require_finite
 from curvtrack.paths.base import DesiredPath
 
 
@@ -30,12 +31,10 @@ class PolynomialPath(DesiredPath):
             raise ValueError("`coefficients` must hold at least one value, but got [].")
         coefficient = {f"coefficients[{i}]": c for i, c in enumerate(coefficients)}
         require_numbers(**coefficient, x_start=x_start, x_end=x_end)
-        require_finite(
-            coefficients=tuple(float(c) for c in coefficients), x_start=x_start, x_end=x_end
-        )
+        self.coefficients = tuple(float(c) for c in coefficients)
+        require_finite(coefficients=self.coefficients, x_start=x_start, x_end=x_end)
         if x_start == x_end:
             raise ValueError(f"`x_start != x_end` must hold, but got ({x_start=}, {x_end=}).")
-        self.coefficients = tuple(float(c) for c in coefficients)
         self.x_start, self.x_end = float(x_start), float(x_end)
         self.sigma = 1.0 if x_end > x_start else -1.0
         # Coefficients of y, y', y'', y''' highest power first, for Horner's rule.

@@ -102,6 +102,20 @@ def test_fast_engine_gives_the_reference_runs(name: str) -> None:
     assert compared >= 0.8 * RUNS_PER_PATH
 
 
+@pytest.mark.parametrize("driving", ["lambda", "mu"])
+def test_the_fast_engine_gives_the_reference_run_with_the_pole_at_infinity(driving: str) -> None:
+    """The tangent normal to link 1 at the start (lambda = 0, the path along y)."""
+    line = LinePath((500.0, 500.0), (500.0, 800.0))
+    settings = TrackerSettings(initial_driving=driving)
+    summary, steps = fast.trace(ARM, line, settings, 0.0, math.pi / 2)
+    ref = track(ARM, line, settings, 0.0, math.pi / 2)
+    assert summary is not None
+    assert summary.termination == ref.summary.termination == "path_end"
+    assert summary.steps == ref.summary.steps
+    assert steps[:, 2].astype(bool).tolist() == ref.log.correction
+    np.testing.assert_allclose(steps[:, 0], ref.log.position_error, rtol=0, atol=1e-9)
+
+
 def test_the_kernels_hypot_is_pythons() -> None:
     from curvtrack import _kernel
 

@@ -134,6 +134,35 @@ def test_dwell_gives_infinite_ratio_not_an_error() -> None:
     assert got.m_prime == pytest.approx(0.0, abs=1e-9)
 
 
+@pytest.mark.parametrize("case", _random_cases(60, seed=19))
+@pytest.mark.parametrize("sense", [1.0, -1.0])
+def test_the_pole_at_infinity_gives_the_joint_space_ratios(case: tuple, sense: float) -> None:
+    """A tangent normal to the polar line puts the pole at infinity (link 2 translates):
+    eqs. (13)-(14) are limits there, finite ones, and the joint-space formula, which has
+    no pole, gives them directly."""
+    l1, l2, lam, mu, _, kappa = case
+    # Exactly normal: its component along (cos lam, sin lam) is s c - c s, zero.
+    t = sense * np.array([math.sin(lam), -math.cos(lam)])
+    got = curvtrack.speed_ratios(l1, l2, lam, mu, t, kappa)
+    assert math.isinf(got.y_p)
+    n, n_prime = _joint_space_ratios(l1, l2, lam, mu, t, kappa)
+    assert got.n == pytest.approx(n, rel=1e-9)
+    assert got.n_prime == pytest.approx(n_prime, rel=1e-9, abs=1e-12)
+    assert got.m == pytest.approx(1.0 / n, rel=1e-9)
+    assert got.m_prime == pytest.approx(-n_prime / n**3, rel=1e-9, abs=1e-12)
+    # The limit is continuous: a tangent 1e-10 rad off it gives a distant, finite pole.
+    turn = 1e-10
+    near = np.array(
+        [
+            t[0] * math.cos(turn) - t[1] * math.sin(turn),
+            t[0] * math.sin(turn) + t[1] * math.cos(turn),
+        ]
+    )
+    off = curvtrack.speed_ratios(l1, l2, lam, mu, near, kappa)
+    assert math.isfinite(off.y_p)
+    assert off.n_prime == pytest.approx(got.n_prime, rel=1e-6, abs=1e-9)
+
+
 def _departure(
     arm: RRArm, lam: float, mu: float, t: np.ndarray, kappa: float, h: float, second: bool
 ) -> float:

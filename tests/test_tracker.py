@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from curvtrack.mechanisms import RRArm
-from curvtrack.paths import DesiredPath, PolynomialPath
+from curvtrack.paths import DesiredPath, LinePath, PolynomialPath
 from curvtrack.results import TrackResult
 from curvtrack.settings import Driving, TrackerSettings
 from curvtrack.tracker import InitialPoseError, Termination, track
@@ -139,6 +139,26 @@ def test_path_end_inside_the_workspace(paper_arm: RRArm) -> None:
     # Away from the correction point the Taylor series leaves even a straight line (its
     # third-order terms), so the error is bounded by the limit plus an overshoot.
     assert s.max_position_error < 1.5 * r.settings.position_error_limit
+
+
+@pytest.mark.parametrize("driving", ["lambda", "mu"])
+def test_a_start_where_link_2_translates_is_tracked(driving: str) -> None:
+    """At lambda = 0 with the path's tangent along y, the tangent is normal to link 1:
+    the pole is at infinity. The run is the one from a pose 1e-9 rad away, whose pole is
+    finite (it ended at once, at a "workspace boundary", while those ratios were NaN)."""
+    arm = RRArm(l1=500.0, l2=500.0)
+    line = LinePath((500.0, 500.0), (500.0, 800.0))
+    settings = TrackerSettings(initial_driving=driving)
+    at_infinity = track(arm, line, settings, 0.0, math.pi / 2)
+    nearby = track(arm, line, settings, 1e-9, math.pi / 2)
+    assert at_infinity.termination is Termination.PATH_END
+    assert math.isfinite(at_infinity.log.n_prime[0])
+    for key in ("steps", "corrections_lambda", "corrections_mu", "switches"):
+        assert getattr(at_infinity.summary, key) == getattr(nearby.summary, key), key
+    assert at_infinity.summary.coverage == pytest.approx(1.0, abs=1e-9)
+    np.testing.assert_allclose(
+        at_infinity.log.position_error, nearby.log.position_error, rtol=0, atol=1e-6
+    )
 
 
 def test_initial_pose_far_from_the_path_is_refused(

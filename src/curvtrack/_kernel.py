@@ -27,6 +27,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from curvtrack.paths.base import _GL5
+from curvtrack.speed_ratios import _FAR_POLE as FAR_POLE
 
 POLYNOMIAL, CIRCLE, LINE, WAYPOINTS = 0, 1, 2, 3
 # fp: the float parameters of a path.
@@ -657,6 +658,11 @@ def speed_ratios(l1, l2, lam, mu, tx, ty, curvature):  # type: ignore[no-untyped
     t_x = tx * s1 - ty * c1
     t_y = tx * c1 + ty * s1
     y_p = _ratio(x_c * t_x, t_y) + y_c
+    if abs(y_p) > FAR_POLE and x_c != 0.0:
+        # The pole at infinity (``speed_ratios._translating``).
+        kappa = curvature if t_x <= 0.0 else -curvature
+        ratio = l1 * (1.0 - l1 * kappa) / x_c
+        return -1.0, ratio, -1.0, ratio
     n = _ratio(-(l1 + y_p), y_p)
     m = _ratio(-y_p, l1 + y_p)
     rx, ry = x_c, y_c - y_p

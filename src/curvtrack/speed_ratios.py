@@ -28,8 +28,9 @@ class SpeedRatios:
     ``n = dmu/dlam`` and ``n_prime = d2mu/dlam2`` coordinate with lambda driving (eq. 9);
     ``m = dlam/dmu`` and ``m_prime = d2lam/dmu2`` with mu driving (eq. 10). ``y_p`` (the
     pole on the polar line) and ``pj_x`` (the inflection-circle diameter's x component) are
-    in the paper's canonical frame, mm; they are NaN for routes that do not use them.
-    A ratio is ``inf`` where its driving variable dwells.
+    in the paper's canonical frame, mm; they are NaN for routes that do not use them
+    (``pj_x`` also where the pole is at infinity). A ratio is ``inf`` where its driving
+    variable dwells.
     """
 
     n: float
@@ -45,6 +46,25 @@ def _ratio(num: float, den: float) -> float:
     if den == 0.0:
         return math.copysign(math.inf, num) if num != 0.0 else math.nan
     return num / den
+
+
+#: Beyond this distance (mm) the pole is treated as at infinity. Its cube would overflow
+#: near 5.6e102; the limit of eqs. (13)-(14) differs from them by some l1 / y_p, far
+#: below rounding.
+_FAR_POLE = 1e50
+
+
+def _translating(l1: float, x_c: float, t_x: float, curvature: float, y_p: float) -> SpeedRatios:
+    """The ratios with the pole at infinity: the tangent is normal to the polar line, and
+    link 2 translates for an instant (it turns with ``1 + n = -l1 / y_p = 0``).
+
+    Eqs. (13) and (11) tend to ``n = m = -1``. In eq. (14), ``(PJ)_x / y_p^3`` tends to
+    ``(kappa - 1 / l1) / x_c``, so ``n' = m' = l1 (1 - l1 kappa) / x_c``. C then moves
+    with the elbow, along -X as lambda increases: ``kappa`` is signed against that.
+    """
+    kappa = curvature if t_x <= 0.0 else -curvature
+    ratio = l1 * (1.0 - l1 * kappa) / x_c
+    return SpeedRatios(n=-1.0, n_prime=ratio, m=-1.0, m_prime=ratio, y_p=y_p, pj_x=math.nan)
 
 
 def rr_speed_ratios(
@@ -67,6 +87,8 @@ def rr_speed_ratios(
 
     # The pole: the polar line (x = 0) meets the normal to the tangent through C.
     y_p = _ratio(x_c * t_x, t_y) + y_c
+    if abs(y_p) > _FAR_POLE and x_c != 0.0:
+        return _translating(l1, x_c, t_x, curvature, y_p)
     n = _ratio(-(l1 + y_p), y_p)  # eq. (13)
     m = _ratio(-y_p, l1 + y_p)  # eq. (11), written so that it stays finite where n is not
 

@@ -116,6 +116,23 @@ def test_the_fast_engine_gives_the_reference_run_with_the_pole_at_infinity(drivi
     np.testing.assert_allclose(steps[:, 0], ref.log.position_error, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("name", ["circle_loop", "waypoints_loop"])
+def test_the_fast_engine_starts_a_loop_from_just_before_its_seam_as_the_reference(
+    name: str,
+) -> None:
+    path = PATHS[name]
+    lam0, mu0 = ARM.inverse(*path.start, 1)
+    for turn in (-0.004, 0.004):
+        settings = TrackerSettings()
+        summary, steps = fast.trace(ARM, path, settings, lam0, mu0 + turn)
+        ref = track(ARM, path, settings, lam0, mu0 + turn)
+        assert summary is not None
+        assert summary.termination == ref.summary.termination == "path_end"
+        assert summary.steps == ref.summary.steps > 100
+        assert summary.coverage == pytest.approx(ref.summary.coverage, rel=0, abs=1e-9)
+        np.testing.assert_allclose(steps[:, 0], ref.log.position_error, rtol=0, atol=1e-9)
+
+
 def test_the_kernels_hypot_is_pythons() -> None:
     from curvtrack import _kernel
 

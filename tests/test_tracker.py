@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from curvtrack.mechanisms import RRArm
-from curvtrack.paths import DesiredPath, LinePath, PolynomialPath
+from curvtrack.paths import CirclePath, DesiredPath, LinePath, PolynomialPath, WaypointsPath
 from curvtrack.results import TrackResult
 from curvtrack.settings import Driving, TrackerSettings
 from curvtrack.tracker import InitialPoseError, Termination, track
@@ -139,6 +139,75 @@ def test_path_end_inside_the_workspace(paper_arm: RRArm) -> None:
     # Away from the correction point the Taylor series leaves even a straight line (its
     # third-order terms), so the error is bounded by the limit plus an overshoot.
     assert s.max_position_error < 1.5 * r.settings.position_error_limit
+
+
+_E_PATHS: dict[str, DesiredPath] = {
+    "paper": PolynomialPath((946.4, -1.0e-3, 1.0e-5, -1.0e-6), 984.807753012208, -300.0),
+    "circle_loop": CirclePath((350.0, 350.0), 200.0, 0.0, 360.0),
+    # A hairpin: the two legs 100 mm apart, joined by a turn of about 50 mm radius.
+    "hairpin": WaypointsPath(
+        [(0, 400), (300, 400), (400, 420), (420, 450), (400, 480), (300, 500), (0, 500)]
+    ),
+    "waypoints_loop": WaypointsPath(
+        [(600.0, 0.0), (800.0, 300.0), (500.0, 600.0), (200.0, 300.0), (400.0, 100.0), (600.0, 0.0)]
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(_E_PATHS))
+def test_e_is_the_nearest_point_of_the_whole_path(name: str) -> None:
+    """The paper's E minimises the distance to C over the path; the tracker searches near
+    the last E only. Against brute force (20,001 samples of the path), on random settings:
+    the logged error is the whole path's least distance at every row, but where a closed
+    loop's E is held at its seam: at the start while C has yet to reach it, and in the
+    last row, where C has passed it."""
+    path = _E_PATHS[name]
+    arm = RRArm(l1=500.0, l2=500.0)
+    grid = np.linspace(path.u_start, path.u_end, 20_001)
+    samples = np.array([path.point(float(u)) for u in grid])
+    spacing = float(np.max(np.hypot(*np.diff(samples, axis=0).T)))
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(6):
+        settings = TrackerSettings(
+            position_error_limit=float(rng.uniform(1.0, 20.0)),
+            tangential_error_limit_deg=float(rng.uniform(1.0, 15.0)),
+            increment_large_deg=float(rng.uniform(1.0, 3.0)),
+            increment_small_deg=float(rng.uniform(0.2, 1.0)),
+            theta_gain=float(rng.uniform(0.2, 0.9)),
+        )
+        lam0, mu0 = arm.inverse(*path.start, 1)
+        log = track(arm, path, settings, lam0, mu0 + float(rng.uniform(-0.01, 0.01))).log
+        rows = len(log.position_error) - (1 if path.closed else 0)
+        c = np.column_stack([log.x[:rows], log.y[:rows]])
+        nearest = np.min(np.hypot(*(samples[None, :, :] - c[:, None, :]).transpose(2, 0, 1)), 1)
+        err = np.asarray(log.position_error[:rows])
+        held = np.asarray(log.u[:rows]) == path.u_start
+        err, nearest = err[~held], nearest[~held]
+        # No sample is nearer than E; sampling overestimates the least distance by at
+        # most half the samples' spacing.
+        assert np.all(err <= nearest + 1e-9)
+        assert np.all(err >= nearest - 0.5 * spacing)
+        checked += rows
+    assert checked > 200
+
+
+@pytest.mark.parametrize("name", ["circle_loop", "waypoints_loop"])
+@pytest.mark.parametrize("turn", [-0.004, 0.004])
+def test_a_loop_started_near_its_seam_is_run_once_round(name: str, turn: float) -> None:
+    """C a little before the seam (its closest point at the loop's end) or after it: the
+    run goes once round the loop either way, as from the start point itself."""
+    path = _E_PATHS[name]
+    arm = RRArm(l1=500.0, l2=500.0)
+    lam0, mu0 = arm.inverse(*path.start, 1)
+    at_start = track(arm, path, TrackerSettings(), lam0, mu0).summary
+    nearby = track(arm, path, TrackerSettings(), lam0, mu0 + turn)
+    c = (nearby.log.x[0], nearby.log.y[0])
+    assert 0.0 < math.dist(c, path.start) <= TrackerSettings().position_error_limit
+    assert nearby.termination is Termination.PATH_END
+    assert nearby.summary.coverage == pytest.approx(1.0, abs=1e-3)
+    # A loop's worth of increments (before, one step ended it as the path's end).
+    assert nearby.summary.steps >= 0.9 * at_start.steps
 
 
 @pytest.mark.parametrize("driving", ["lambda", "mu"])

@@ -796,6 +796,13 @@ def track_one(P, l1, l2, st, out, trace, start, work):  # type: ignore[no-untype
 
     lam, mu = st[S_LAM0], st[S_MU0]
     cx, cy, u, e, spd, err = start
+    if fp[F_CLOSED] != 0.0 and u > 0.5 * (u_start + u_end):
+        # ``tracker._start_parameter``: a C just before the seam starts the loop.
+        sx, sy = point(P, u_start)
+        if hypot(cx - sx, cy - sy) <= limit_e:
+            u = u_start
+            e, spd = _at_speed(P, u)
+            err = hypot(cx - e[1], cy - e[2])
     if err > limit_e:
         out[R_STATUS] = INITIAL_POSE
         return

@@ -73,6 +73,18 @@ def _reachable_length(path: DesiredPath, mechanism: Mechanism) -> float:
     return path.length
 
 
+def _start_parameter(path: DesiredPath, cx: float, cy: float, limit_e: float) -> float:
+    """The parameter of E at the start: the closest point, but on a closed path a C just
+    before the seam, within the position error limit of the start point, starts the loop
+    rather than ending it (a run from there would end after one step)."""
+    u = path.closest(cx, cy)
+    if path.closed and u > 0.5 * (path.u_start + path.u_end):
+        sx, sy = path.start
+        if math.hypot(cx - sx, cy - sy) <= limit_e:
+            return path.u_start
+    return u
+
+
 def _rotate(tx: float, ty: float, angle: float) -> tuple[float, float]:
     c, s = math.cos(angle), math.sin(angle)
     return c * tx - s * ty, s * tx + c * ty
@@ -116,7 +128,7 @@ def track(
             f"the initial pose puts C at ({cx:.3f}, {cy:.3f}) mm, on the edge of the arm's "
             f"reach ({margin=:.3g} mm), where the pose is singular"
         )
-    u = path.closest(cx, cy)
+    u = _start_parameter(path, cx, cy, limit_e)
     e, speed = path._at_speed(u)  # speed: the path's, mm per unit of u, at E
     err = math.hypot(cx - e.x, cy - e.y)
     if err > limit_e:

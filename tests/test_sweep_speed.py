@@ -823,6 +823,11 @@ def test_ctrl_c_while_the_study_expands_keeps_the_runs_done_and_lists_every_run(
     assert set(table["status"]) <= {"ok", "pending"}
     # At most the first chunk ran (the chunks running when the interrupt came finish).
     assert (table["status"] == "ok").sum() <= engine_module._EXPAND_FIRST
+    # A new study: nothing was stored before, so no run was skipped as done (the runs the
+    # expansion never reached are pending, not skipped).
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["skipped_as_done"] == 0
+    assert manifest["computed_this_call"] == (table["status"] == "ok").sum()
     monkeypatch.setattr(study_module.Study, "_expand_range", real)
     again = run_study(study, workers=2, out=out, progress=False)
     assert (again.table["status"] == "ok").all()

@@ -413,6 +413,7 @@ def run_study(
     design: dict[str, Any] | None = None
     slow: list[tuple[str, Mapping[str, Any]]] = []
     invalid = 0
+    skipped = [0]  # runs left out as stored already or repeated, as they are met
     interrupted = False
     batch_size = 1
     try:
@@ -422,7 +423,7 @@ def run_study(
             for chunk in chunks:
                 parts.append(chunk)
                 invalid += _queue_chunk(
-                    chunk, done, seen, lanes if fast_lane else None, slow, store
+                    chunk, done, seen, lanes if fast_lane else None, slow, store, skipped
                 )
                 lanes.poll()
             # While the threads finish: the table's columns that the design gives.
@@ -472,11 +473,10 @@ def run_study(
                 stored = store.load_table()
                 arrow = materialize(study, expansion, stored, design)
                 names = [] if stored is None else stored.column_names
-            skipped = len(expansion.run_ids) - len(seen)
             # The table's columns of stored values (a config comes from the design).
             kept = [c for c in names if c != "config"]
             manifest = functools.partial(
-                _manifest, study, started, arrow, computed, skipped, workers, batch_size
+                _manifest, study, started, arrow, computed, skipped[0], workers, batch_size
             )
             store.write_table(arrow, manifest, stored=kept)
         finally:
@@ -484,7 +484,7 @@ def run_study(
     if interrupted:
         raise KeyboardInterrupt
     return SweepOutcome(
-        results=arrow, out=out, computed=computed, skipped=skipped, interrupted=interrupted
+        results=arrow, out=out, computed=computed, skipped=skipped[0], interrupted=interrupted
     )
 
 
@@ -504,10 +504,12 @@ def _queue_chunk(
     lanes: LaneRunner | None,
     slow: list[tuple[str, Mapping[str, Any]]],
     store: ResultsStore,
+    skipped: list[int],
 ) -> int:
     """Queue the new runs of ``chunk``: its fast ones on ``lanes`` (all into ``slow`` when
     None), the others into ``slow``; the invalid ones stored as failed at once (their
-    number is returned).
+    number is returned). ``skipped[0]`` counts the runs left out, stored already or
+    repeated, as they are met: an interrupted expansion counts only the runs it reached.
 
     With nothing stored yet, a quick block's runs go to the threads before their run ids
     are made (the ids take about a tenth of a small sweep's time, and are made while the
@@ -517,6 +519,7 @@ def _queue_chunk(
 
     def new(run_id: str) -> bool:
         if run_id in done or run_id in seen:
+            skipped[0] += 1
             return False
         seen.add(run_id)
         return True

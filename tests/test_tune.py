@@ -600,6 +600,71 @@ def test_an_interrupt_keeps_the_trials_told(
     assert (states.loc[12:15] == "complete").all()
 
 
+def test_trials_csv_is_the_same_file_whatever_the_hash_seed(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """A seeded serial tuning gives the same ``trials.csv`` (but for the wall times) in
+    processes whose string hashes differ: its columns once came in a set's order."""
+    study = tuned(write_study, "tune: {{sampler: {{type: tpe, seed: 3}}, trials: 6, batch: 3}}\n")
+    files: list[Path] = []
+    for seed in ("1", "2"):
+        out = tmp_path / f"seed{seed}"
+        proc = subprocess.run(
+            [sys.executable, "-m", "curvtrack", "tune", str(study), "--out", str(out), "--no-plot"],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env={**os.environ, "PYTHONHASHSEED": seed},
+        )
+        assert proc.returncode == 0, proc.stderr
+        files.append(out / "trials.csv")
+    header = [f.read_text().splitlines()[0] for f in files]
+    assert header[0] == header[1]
+    tables = [pd.read_csv(f).drop(columns=["wall_time_s"]) for f in files]
+    assert tables[0].equals(tables[1])
+
+
+@pytest.mark.parametrize("phase", ["ask", "tell"])
+def test_ctrl_c_while_trials_are_asked_or_told_leaves_none_running(
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    phase: str,
+) -> None:
+    """A real SIGINT in the middle of the third batch's asks or tells (where the tuner
+    spends most of its time when runs are fast): the batch is told, failed or complete,
+    before the interrupt ends the tuning; no trial is left running."""
+    import signal
+
+    import optuna
+
+    study = tuned(write_study, "tune: {{sampler: {{type: tpe, seed: 5}}, trials: 12, batch: 4}}\n")
+    real = getattr(optuna.Study, phase)
+    calls = {"n": 0}
+
+    def interrupted(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        calls["n"] += 1
+        if calls["n"] == 10:  # the second of the third batch's four
+            signal.raise_signal(signal.SIGINT)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(optuna.Study, phase, interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        tune(study, out=tmp_path / "o", plot=False)
+    monkeypatch.setattr(optuna.Study, phase, real)
+    stored = optuna.load_study(
+        study_name="t", storage=engine_module.open_storage(None, tmp_path / "o")
+    ).get_trials(deepcopy=False)
+    states = [t.state.name for t in stored]
+    assert "RUNNING" not in states
+    if phase == "ask":  # the batch's two trials asked, told failed
+        assert states == ["COMPLETE"] * 8 + ["FAIL"] * 2
+    else:  # the batch's runs were done: it is told in full, and kept in the table
+        assert states == ["COMPLETE"] * 12
+        assert sorted(set(pd.read_csv(tmp_path / "o" / "trials.csv")["trial"])) == list(range(12))
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [

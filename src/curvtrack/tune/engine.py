@@ -296,35 +296,83 @@ class Tuner:
         try:
             while told < trials and not (stop is not None and stop()):
                 size = min(self.spec.batch, trials - told)
-                with warnings.catch_warnings():
+                # Ctrl-C is held while trials are asked for and told: one that came
+                # between the two would leave the trials asked running in the storage.
+                asked: list[optuna.trial.Trial] = []
+                with _InterruptHeld() as held, warnings.catch_warnings():
                     warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                    asked = [study.ask(fixed_distributions=self.dists) for _ in range(size)]
+                    while len(asked) < size and not held.pending:
+                        asked.append(study.ask(fixed_distributions=self.dists))
+                    if held.pending:
+                        _tell_interrupted(study, asked)
+                if held.pending:
+                    raise KeyboardInterrupt
                 try:
                     records = self.evaluate([t.params for t in asked])
                 except KeyboardInterrupt:
-                    # Leave no trial running in the storage: the interrupted ones failed.
-                    for trial in asked:
-                        trial.set_user_attr("error", "interrupted")
-                        study.tell(trial, state=TrialState.FAIL)
+                    with _InterruptHeld():
+                        _tell_interrupted(study, asked)
                     raise
-                rows: list[dict[str, Any]] = []
-                for trial, record in zip(asked, records, strict=True):
-                    rows.extend({"trial": trial.number, **r} for r in record.rows)
-                    for c, v in zip(self.spec.constraints, record.violations, strict=True):
-                        trial.set_constraint(c.text, v)
-                    for key, value in record.metrics.items():
-                        trial.set_user_attr(key, value)
-                    if record.failed:
-                        trial.set_user_attr("error", record.failed)
-                        study.tell(trial, state=TrialState.FAIL)
-                    else:
-                        study.tell(trial, list(record.values))
-                self.store.append(rows)
+                with _InterruptHeld() as held:
+                    rows: list[dict[str, Any]] = []
+                    for trial, record in zip(asked, records, strict=True):
+                        rows.extend({"trial": trial.number, **r} for r in record.rows)
+                        for c, v in zip(self.spec.constraints, record.violations, strict=True):
+                            trial.set_constraint(c.text, v)
+                        for key, value in record.metrics.items():
+                            trial.set_user_attr(key, value)
+                        if record.failed:
+                            trial.set_user_attr("error", record.failed)
+                            study.tell(trial, state=TrialState.FAIL)
+                        else:
+                            study.tell(trial, list(record.values))
+                    self.store.append(rows)
                 told += size
                 bar.update(size)
+                if held.pending:
+                    raise KeyboardInterrupt
         finally:
             bar.close()
         return told
+
+
+class _InterruptHeld:
+    """Ctrl-C (SIGINT) held for the block and noted in ``pending``, for the caller to act on
+    when the block is done. Only in the main thread, where Python takes signals, and not
+    where SIGINT is ignored (a worker of :func:`run_workers`, whose parent stops it)."""
+
+    def __init__(self) -> None:
+        self.pending = False
+        self._previous: Any = None
+
+    def _hold(self, signum: int, frame: Any) -> None:
+        self.pending = True
+
+    def __enter__(self) -> _InterruptHeld:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.getsignal(signal.SIGINT)
+            if previous is not None and previous is not signal.SIG_IGN:
+                self._previous = signal.signal(signal.SIGINT, self._hold)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def _tell_interrupted(study: optuna.Study, asked: Sequence[optuna.trial.Trial]) -> None:
+    """Tell the trials of an interrupted batch as failed: none is left running."""
+    from optuna.trial import TrialState
+
+    for trial in asked:
+        trial.set_user_attr("error", "interrupted")
+        study.tell(trial, state=TrialState.FAIL)
 
 
 def _str_keys(row: Mapping[Any, Any]) -> dict[str, Any]:
@@ -337,7 +385,9 @@ def _metrics_only(row: Mapping[str, Any]) -> dict[str, Any]:
     from curvtrack.sweep.study import METRICS
 
     keep.update(METRICS)
-    return {k: row.get(k) for k in keep if k in row}
+    # In the row's order: a set's order changes with the process's hash seed, and so would
+    # the columns of ``trials.csv``.
+    return {k: v for k, v in row.items() if k in keep}
 
 
 #: In a worker process of :func:`run_workers`: the parent's request to stop after the

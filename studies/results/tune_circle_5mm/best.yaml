@@ -23,7 +23,7 @@ tracker:
   increment_small_deg: 0.9641939918847083
   curvature_limit: 0.005840117069503835
   curvature_rate_limit: 0.004161547756304619
-  theta_gain: 0.8404085961880766
+  theta_gain: 0.8404085961880767
   max_steps: 5000
   initial_driving: lambda
   approach_tangent: current

@@ -18,7 +18,7 @@ path:
   x_start: 984.807753012208
   x_end: -300.0
 tracker:
-  position_error_limit: 0.6716495579444863
+  position_error_limit: 0.6716495579444861
   tangential_error_limit_deg: 9.92338997077327
   speed_ratio_limit: 34.841452266360825
   increment_large_deg: 3.977225238702974

@@ -226,6 +226,8 @@ def test_unknown_key(table1_copy: Path, tmp_path: Path, capsys: pytest.CaptureFi
         ("tracker.position_error_limit=ten", "position_error_limit"),
         ("tracker.position_error_limit=-1", "position_error_limit"),
         ("tracker.no_such_setting=1", "no_such_setting"),
+        # An undecodable byte in an argument, as Python passes it: a lone surrogate.
+        ("tracker.position_error_limit=\udcff", "not UTF-8 text (it holds the byte 0xff)"),
     ],
 )
 def test_bad_set(

@@ -164,16 +164,37 @@ def test_a_document_that_contains_itself_or_nests_without_end_is_an_error(
     assert one_line(exc).startswith(f"{file}: ")
 
 
+def _laughs(levels: int) -> str:
+    """Aliases of aliases, each level twice the one before: 3 * 2**levels values."""
+    lines = ["a0: &a0 [1, 2]"]
+    lines += [f"a{k}: &a{k} [*a{k - 1}, *a{k - 1}]" for k in range(1, levels + 1)]
+    return "\n".join(lines) + "\n"
+
+
 def test_shared_aliases_are_walked_once() -> None:
-    """Aliases of aliases (a "billion laughs" document) share their nodes: the check that
-    a document does not contain itself visits each node once, and takes it."""
+    """Aliases of aliases share their nodes: the checks visit each node once. A document
+    of some 260,000 values once expanded is taken, its nodes still shared."""
     from curvtrack.config import parse_yaml_text
 
-    lines = ["a0: &a0 [1, 2]"]
-    lines += [f"a{k}: &a{k} [*a{k - 1}, *a{k - 1}]" for k in range(1, 40)]
-    data = parse_yaml_text("\n".join(lines) + "\n", "laughs")
+    data = parse_yaml_text(_laughs(15), "laughs")
     assert isinstance(data, dict)
-    assert data["a39"][0] is data["a38"]  # 2**39 leaves, were they expanded
+    assert data["a15"][0] is data["a14"]
+
+
+@pytest.mark.parametrize("levels", [19, 39])
+def test_aliases_that_expand_past_a_million_values_are_an_error(
+    tmp_path: Path, levels: int
+) -> None:
+    """A "billion laughs" document: ten lines of aliases can stand for more values than
+    memory holds, and the copy made of a config would expand them (a track config of 10**7
+    values took 19 s and 600 MB to report its first unknown key). 2**19 * 3 values is just
+    past the limit; 2**39 * 3 fails as fast."""
+    file = write(tmp_path, _laughs(levels) + (CONFIGS / "paper_table1.yaml").read_text())
+    with pytest.raises(
+        ConfigError, match=r"holds more than 1,000,000 values once its aliases are expanded$"
+    ) as exc:
+        load_track_config(file)
+    assert one_line(exc).startswith(f"{file}: ")
 
 
 @pytest.mark.parametrize("text", ["", "\n", "# only a comment\n", "---\n"])

@@ -235,6 +235,13 @@ def parse_yaml_text(text: str, where: str) -> object:
     """One YAML document as curvtrack reads every file: YAML 1.2 exponent floats, no
     duplicate keys, no document that contains itself or nests without end. Errors are
     one-line :class:`ConfigError` keyed by ``where`` (the file, or the option)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        # A command-line argument holds an undecodable byte as a lone surrogate.
+        char = text[exc.start]
+        byte = f"0x{ord(char) - 0xDC00:02x}" if 0xDC80 <= ord(char) <= 0xDCFF else repr(char)
+        raise ConfigError(where, f"not UTF-8 text (it holds the byte {byte})") from None
     data = _parse_text(text, where)
     _check_tree(data, where)
     return data
@@ -242,14 +249,20 @@ def parse_yaml_text(text: str, where: str) -> object:
 
 #: Nesting deeper than this is no config: a document that deep is an error.
 _MAX_NESTING = 100
+#: Values a document may hold once its aliases are expanded (a study of 100,000 listed
+#: runs holds some 600,000). Aliases of aliases multiply: ten lines of them can stand
+#: for a billion values, which the copy and the validation would make one by one.
+_MAX_VALUES = 1_000_000
 
 
 def _check_tree(data: object, where: str) -> None:
     """Raise when ``data`` contains itself (an alias inside its own anchor, ``&x [*x]``)
     or nests deeper than :data:`_MAX_NESTING`: walking such data (validation, a copy, a
-    config's text) would not end, or end in a RecursionError. Shared parts are walked once,
-    so a document of aliases of aliases costs no more than its nodes."""
+    config's text) would not end, or end in a RecursionError; or holds more than
+    :data:`_MAX_VALUES` values with its aliases expanded. Shared parts are walked once, so
+    a document of aliases of aliases costs no more than its nodes."""
     heights: dict[int, int] = {}
+    sizes: dict[int, int] = {}  # values in a node, its aliases expanded, itself included
     ancestors: set[int] = set()
     stack: list[tuple[object, bool]] = [(data, False)]
     while stack:
@@ -264,6 +277,14 @@ def _check_tree(data: object, where: str) -> None:
             if height > _MAX_NESTING:
                 raise ConfigError(where, f"the document nests more than {_MAX_NESTING} levels deep")
             heights[key] = height
+            size = 1 + sum(sizes.get(id(c), 1) for c in children)
+            if size > _MAX_VALUES:
+                raise ConfigError(
+                    where,
+                    f"the document holds more than {_MAX_VALUES:,} values once its aliases "
+                    "are expanded",
+                )
+            sizes[key] = size
         elif key in ancestors:
             raise ConfigError(
                 where, "an alias refers to its own anchor: the document contains itself"

@@ -38,9 +38,11 @@ parameters:
 """
 
 
-def tuned(write_study: Callable[..., Path], tune_section: str, paths: str = "") -> Path:
+def tuned(
+    write_study: Callable[..., Path], tune_section: str, paths: str = "", name: str = "study.yaml"
+) -> Path:
     body = "name: t\nbase: {configs}/paper_table1.yaml\n" + paths + SPACE + tune_section
-    return write_study(body)
+    return write_study(body, name)
 
 
 # -- the tune section ----------------------------------------------------------------------------
@@ -496,6 +498,42 @@ def test_resuming_with_a_parameter_of_another_kind_is_refused_before_any_trial(
     trials = optuna.load_study(study_name="t", storage=storage).get_trials()
     assert len(trials) == 2
     assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+
+
+@pytest.mark.parametrize(
+    ("change", "meaning"),
+    [
+        ("objectives: [{{metric: steps}}]", r"steps \(worst over the paths paper\)"),
+        (
+            "aggregate: mean, objectives: [{{metric: max_position_error}}]",
+            r"max_position_error \(mean over the paths paper\)",
+        ),
+    ],
+)
+def test_resuming_with_values_that_mean_otherwise_is_refused(
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    change: str,
+    meaning: str,
+) -> None:
+    """Trials of max_position_error, resumed as trials of steps (the same direction):
+    their stored values, millimetres, would be compared as step counts, and the chosen
+    setting be the wrong one."""
+    out = tmp_path / "o"
+    section = "tune: {{trials: 2, sampler: {{type: random, seed: 1}}, CHANGE}}\n"
+    first = section.replace("CHANGE", "objectives: [{{metric: max_position_error}}]")
+    assert main(["tune", str(tuned(write_study, first)), "--out", str(out), "--no-plot"]) == 0
+    changed = tuned(write_study, section.replace("CHANGE", change), name="changed.yaml")
+    capsys.readouterr()
+    assert main(["tune", str(changed), "--out", str(out), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert re.search(
+        r"tune\.objectives: the stored study 't' holds values of max_position_error \(worst "
+        r"over the paths paper\), but the study file asks for " + meaning,
+        err,
+    )
 
 
 def test_worker_seeds_stay_within_optunas_range(

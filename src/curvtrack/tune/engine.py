@@ -250,8 +250,29 @@ class Tuner:
                 f"{stored}, but the study file asks for {directions}; use another --out or "
                 "--storage"
             )
+        # The stored values must mean what this study file's do: Optuna keeps only their
+        # directions, and a metric or paths changed on resume would be compared as alike.
+        meaning = self._values_meaning()
+        stored_meaning = study.user_attrs.get(_VALUES_MEANING)
+        if stored_meaning is None:
+            study.set_user_attr(_VALUES_MEANING, meaning)
+        elif stored_meaning != meaning:
+            raise StudyError(
+                f"tune.objectives: the stored study {self.study.name!r} holds values of "
+                f"{stored_meaning}, but the study file asks for {meaning}; use another --out "
+                "or --storage"
+            )
         self._check_stored_distributions(study)
         return study
+
+    def _values_meaning(self) -> str:
+        """What a trial's values are, in words: the objectives' metrics, aggregated how,
+        over which paths."""
+        agg = self.spec.aggregate
+        how = f"quantile {agg.q:g}" if agg.kind == "quantile" else agg.kind
+        metrics = ", ".join(o.metric for o in self.spec.objectives)
+        paths = ", ".join(name for name, _ in self.study.paths)
+        return f"{metrics} ({how} over the paths {paths})"
 
     def _check_stored_distributions(self, study: optuna.Study) -> None:
         """A parameter whose kind changed since the stored trials (a range become a list,
@@ -388,6 +409,10 @@ def _metrics_only(row: Mapping[str, Any]) -> dict[str, Any]:
     # In the row's order: a set's order changes with the process's hash seed, and so would
     # the columns of ``trials.csv``.
     return {k: v for k, v in row.items() if k in keep}
+
+
+#: The Optuna study's user attribute that says what its trials' values are.
+_VALUES_MEANING = "curvtrack:values"
 
 
 #: In a worker process of :func:`run_workers`: the parent's request to stop after the

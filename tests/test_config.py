@@ -371,7 +371,7 @@ def test_non_finite_numbers_from_yaml(tmp_path: Path, text: str) -> None:
 def test_other_tracker_ranges() -> None:
     config_error(
         apply_overrides(paper(), {"tracker.max_steps": 0}),
-        r"^tracker\.max_steps: `max_steps >= 1` must hold, but got max_steps=0$",
+        r"^tracker\.max_steps: `1 <= max_steps <= 1000000000` must hold, but got max_steps=0$",
     )
     config_error(
         apply_overrides(paper(), {"tracker.boundary_margin": -0.5}),

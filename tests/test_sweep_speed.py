@@ -326,7 +326,7 @@ def test_valid_settings_is_tracker_settings_check_by_check() -> None:
             value = getattr(defaults, f.name)
             if rng.random() < 0.08:
                 if f.name == "max_steps":
-                    value = rng.choice([-3, 0, 1, 40])
+                    value = rng.choice([-3, 0, 1, 40, 1_000_000_000, 1_000_000_001, 2**63])
                 elif isinstance(value, float):
                     value = rng.choice(floats)
                 else:
@@ -664,6 +664,29 @@ def test_a_parameter_of_values_of_several_types_is_stored_as_text(
     assert "max_steps" in table["error"].iloc[1]
     back = pd.read_parquet(tmp_path / "out" / "results.parquet")
     pd.testing.assert_frame_equal(back, table)
+
+
+def test_a_parameter_of_integers_past_64_bits_is_stored_as_text(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
+    """``max_steps`` past 64 bits fails its check (it ran as 0 steps, "ok", in the fast
+    engine), and an integer past 64 bits as a limit runs (it is a float to the tracker):
+    the column holds their texts, where writing the table raised OverflowError."""
+    path = write_study(
+        """
+        name: big
+        base: {configs}/paper_table1.yaml
+        design: {{type: list, runs: [
+          {{tracker.max_steps: 99999999999999999999, tracker.position_error_limit: 10}},
+          {{tracker.max_steps: 5000, tracker.position_error_limit: 99999999999999999999}}]}}
+        """,
+    )
+    table = run_study(load_study(path), workers=1, out=tmp_path / "out", progress=False).table
+    assert table["tracker.max_steps"].tolist() == ["99999999999999999999", "5000"]
+    assert table["tracker.position_error_limit"].tolist() == ["10", "99999999999999999999"]
+    assert table["status"].tolist() == ["failed", "ok"]
+    assert "`1 <= max_steps <= 1000000000` must hold" in table["error"].iloc[0]
+    assert table["steps"].iloc[1] > 100
 
 
 def test_runs_the_compiled_loop_leaves_go_to_the_reference_in_the_fast_lane(

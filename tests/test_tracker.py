@@ -302,7 +302,9 @@ def test_summary_figures_are_consistent(paper_run: TrackResult) -> None:
         ({"position_error_limit": 0.0}, r"`position_error_limit > 0` must hold"),
         ({"tangential_error_limit_deg": -1.0}, r"`tangential_error_limit_deg > 0` must hold"),
         ({"curvature_limit": math.nan}, r"`curvature_limit > 0` must hold"),
-        ({"max_steps": 0}, r"`max_steps >= 1` must hold"),
+        ({"max_steps": 0}, r"`1 <= max_steps <= 1000000000` must hold"),
+        # A count past 64 bits ran in the reference and as 0 steps, "ok", in a sweep.
+        ({"max_steps": 2**63 - 1}, r"`1 <= max_steps <= 1000000000` must hold"),
         ({"increment_small_deg": 2.0}, r"`increment_small_deg <= increment_large_deg` must hold"),
         ({"boundary_margin": -1.0}, r"`boundary_margin >= 0` must hold"),
         (

@@ -106,8 +106,10 @@ class TrackerSettings:
         steps = self.max_steps
         if not is_whole_number(steps):
             raise TypeError(f"`max_steps` must be a whole number, but got max_steps={steps!r}.")
-        if not steps >= 1:
-            raise ValueError(f"`max_steps >= 1` must hold, but got max_steps={steps!r}.")
+        if not 1 <= steps <= MAX_STEPS:
+            raise ValueError(
+                f"`1 <= max_steps <= {MAX_STEPS}` must hold, but got max_steps={steps!r}."
+            )
         object.__setattr__(self, "max_steps", int(steps))
         if self.increment_small_deg > self.increment_large_deg:
             raise ValueError(
@@ -127,6 +129,11 @@ class TrackerSettings:
                         f"`{f.name}` must be one of {choices}, but got {f.name}={value!r}."
                     ) from None
 
+
+#: The most steps a run may take: far more than any run needs (a step is some 10 us in
+#: the fast engine, so this is hours), and a count both engines hold exactly (the fast
+#: engine's settings are a row of floats, its counters 64-bit integers).
+MAX_STEPS = 1_000_000_000
 
 _POSITIVE = (
     "position_error_limit",
@@ -160,7 +167,8 @@ def valid_settings(columns: Mapping[str, Sequence[Any]]) -> np.ndarray:
         for key in _NON_NEGATIVE:
             values = column(key)
             ok &= np.isfinite(values) & (values >= 0)
-        ok &= column("max_steps") >= 1
+        steps = column("max_steps")
+        ok &= (steps >= 1) & (steps <= MAX_STEPS)
         ok &= column("increment_small_deg") <= column("increment_large_deg")
     for key, enum in _ENUMS.items():
         names = {str(e.value) for e in enum}

@@ -144,9 +144,10 @@ def _parameter_array(values: list[Any]) -> Any:
 
     try:
         return pa.array(values)
-    except (pa.ArrowInvalid, pa.ArrowTypeError):
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
         # Values of more than one type (a list such as [100, "x"]; the runs the config
-        # rejects fail): a column holds one type, so this one holds each value's text.
+        # rejects fail), or integers past 64 bits: a column holds one type, so this one
+        # holds each value's text.
         return pa.array([None if v is None else str(v) for v in values], pa.string())
 
 

@@ -204,6 +204,13 @@ def test_sampled_design_runs_and_is_reproducible(
             r"at line 2\)$",
         ),
         ("name: x\nextra: &x [*x]\n", r"bad\.yaml: an alias refers to its own anchor"),
+        # The parameters of a list design went unused, without a word.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: list, runs: [{{}}]}}\n"
+            "parameters: {{tracker.theta_gain: [0.3, 0.5]}}\n",
+            r"^parameters: a list design runs the settings it lists only, so tracker\.theta_gain "
+            r"would not vary; list them in design\.runs, or use another design$",
+        ),
         ("", r"the study file is empty"),
         ("- 1\n- 2\n", r"the top level must be a mapping"),
     ],

@@ -116,7 +116,20 @@ def test_list_design_takes_explicit_runs() -> None:
         ("p", {"low": "a", "high": 2}, r"parameters\.p\.low: must be a number"),
         ("p", 3, r"parameters\.p: must be a list of values or a range"),
         ("p", [1, [2]], r"values must be finite numbers or strings"),
-        ("p", {"low": 1, "high": 2, "step": -1}, r"`step > 0` must hold"),
+        ("p", {"low": 1, "high": 2, "step": -1}, r"`step` must be a finite number > 0"),
+        # An infinite step made one value, NaN.
+        (
+            "p",
+            {"low": 3, "high": 10, "step": math.inf},
+            r"^parameters\.p: `step` must be a finite number > 0, but got step=inf$",
+        ),
+        # An integer past the floats' range raised OverflowError.
+        (
+            "p",
+            {"low": 3, "high": 10**320, "num": 3},
+            r"^parameters\.p\.high: must be within the floats' range \(about 1\.8e308\), but "
+            r"got an integer of 321 digits$",
+        ),
         (
             "p",
             {"low": 1000, "high": 5000, "int": True, "step": 0.5},
@@ -157,6 +170,13 @@ def test_grid_needs_num_or_step() -> None:
         ({"type": "grid", "samples": 4}, r"unknown key 'samples' for type grid"),
         ({"type": "list", "runs": []}, r"a list design needs at least one run"),
         ({"type": "list", "runs": [1]}, r"design\.runs: must be a list of mappings"),
+        # A list as the type, and a key that is not text, raised TypeError and
+        # AttributeError.
+        ({"type": ["grid"]}, r"^design\.type: unknown design \['grid'\]; valid types: grid"),
+        (
+            {"type": "list", "runs": [{"tracker.theta_gain": 0.5}, {1: 2}]},
+            r"^design\.runs\[1\]: keys must be dotted config keys \(text\), but got 1$",
+        ),
         ("grid", r"design: must be a mapping with a `type`"),
     ],
 )

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import sys
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -91,8 +92,10 @@ class Range:
         if self.num is not None and self.num < 1:
             raise StudyError(f"{where}: `num >= 1` must hold, but got num={self.num}")
         if self.step is not None:
-            if not self.step > 0:
-                raise StudyError(f"{where}: `step > 0` must hold, but got step={self.step}")
+            if not (math.isfinite(self.step) and self.step > 0):
+                raise StudyError(
+                    f"{where}: `step` must be a finite number > 0, but got step={self.step}"
+                )
             if self.num is not None:
                 raise StudyError(f"{where}: give `num` or `step`, not both")
             if self.log:
@@ -239,6 +242,13 @@ def parse_parameter(name: str, spec: Any) -> Parameter:
                 or (kind is not bool and isinstance(spec[key], bool))
             ):
                 raise StudyError(f"{where}.{key}: must be {words}, but got {spec[key]!r}")
+        for key in ("low", "high", "step"):
+            v = spec.get(key)
+            if isinstance(v, int) and not -_FLOAT_MAX <= v <= _FLOAT_MAX:
+                raise StudyError(
+                    f"{where}.{key}: must be within the floats' range (about 1.8e308), but got "
+                    f"an integer of {len(str(abs(v)))} digits"
+                )
         return Range(
             name=name,
             low=float(spec["low"]),
@@ -251,6 +261,10 @@ def parse_parameter(name: str, spec: Any) -> Parameter:
     raise StudyError(
         f"{where}: must be a list of values or a range {{low, high, ...}}, but got {spec!r}"
     )
+
+
+#: The largest finite float: an integer past it has no float.
+_FLOAT_MAX = sys.float_info.max
 
 
 class Design(ABC):
@@ -402,14 +416,14 @@ def parse_design(spec: Any) -> Design:
     if not isinstance(spec, Mapping) or "type" not in spec:
         raise StudyError(f"design: must be a mapping with a `type`, but got {spec!r}")
     kind = spec["type"]
-    keys = {
+    keys: dict[str, set[str]] = {
         "grid": {"type"},
         "random": {"type", "samples", "seed"},
         "sobol": {"type", "samples", "seed"},
         "lhs": {"type", "samples", "seed"},
         "list": {"type", "runs"},
     }
-    if kind not in keys:
+    if not isinstance(kind, str) or kind not in keys:
         raise StudyError(f"design.type: unknown design {kind!r}; valid types: {', '.join(keys)}")
     unknown = sorted(set(spec) - keys[kind])
     if unknown:
@@ -423,6 +437,13 @@ def parse_design(spec: Any) -> Design:
         runs = spec.get("runs")
         if not isinstance(runs, list) or not all(isinstance(r, Mapping) for r in runs):
             raise StudyError(f"design.runs: must be a list of mappings, but got {runs!r}")
+        for k, run in enumerate(runs):
+            for key in run:
+                if not isinstance(key, str):
+                    raise StudyError(
+                        f"design.runs[{k}]: keys must be dotted config keys (text), but got "
+                        f"{key!r}"
+                    )
         return ListDesign(runs=tuple(runs))
     samples, seed = spec.get("samples"), spec.get("seed", 0)
     for key, value in (("samples", samples), ("seed", seed)):

@@ -620,6 +620,14 @@ def study_from_dict(
         raise StudyError(f"parameters: must be a mapping of dotted keys, but got {raw_params!r}")
     parameters = tuple(parse_parameter(str(k), v) for k, v in raw_params.items())
     design = parse_design(data.get("design", {"type": "grid"}))
+    if isinstance(design, ListDesign) and parameters and data.get("tune") is None:
+        # A tuning searches the parameters whatever the design; a sweep of a list design
+        # would leave them out without a word.
+        raise StudyError(
+            f"parameters: a list design runs the settings it lists only, so "
+            f"{', '.join(p.name for p in parameters)} would not vary; list them in "
+            "design.runs, or use another design"
+        )
 
     metric = data.get("metric", "steps")
     numeric = [m for m in METRICS if m != "termination"]

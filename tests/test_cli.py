@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -115,6 +116,20 @@ def test_track_set_override_acts_as_the_setting(tmp_path: Path) -> None:
     assert summary != table1.summary.to_dict()
     resolved = yaml.safe_load((out / "config.yaml").read_text(encoding="utf-8"))
     assert resolved["tracker"]["position_error_limit"] == 3.0
+
+
+def test_summary_json_is_json_when_a_figure_is_not_finite(tmp_path: Path) -> None:
+    """A position limit near the floats' largest makes the overshoot -inf, which
+    ``summary.json`` held as ``-Infinity``: not JSON. It is ``null`` there; the other
+    figures are the run's."""
+    out = tmp_path / "huge"
+    argv = ["track", str(TABLE1), "--set", "tracker.position_error_limit=1.7e308"]
+    assert main([*argv, "--out", str(out), "--no-plot"]) == 0
+    text = (out / "summary.json").read_text(encoding="utf-8")
+    summary = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in JSON"))
+    assert summary["overshoot_pct"] is None
+    assert summary["steps"] > 0
+    assert math.isfinite(summary["max_position_error"])
 
 
 def test_track_several_overrides(tmp_path: Path) -> None:

@@ -102,6 +102,25 @@ def test_link_lengths_must_be_positive(l1: float, l2: float, key: str) -> None:
         RRArm(l1=l1, l2=l2)
 
 
+@pytest.mark.parametrize(
+    ("l1", "l2", "key"), [(1e155, 1e155, "l1"), (500.0, 1e-300, "l2"), (1e9 * 1.0001, 1.0, "l1")]
+)
+def test_link_lengths_out_of_scale_are_refused(l1: float, l2: float, key: str) -> None:
+    """Links of 1e155 mm overflowed the inverse kinematics' squares, links of 1e-300 mm
+    divided by zero there: both tracebacks from the CLI."""
+    with pytest.raises(ValueError, match=rf"^`0\.001 <= {key} <= 1e9` must hold \(mm\), but got"):
+        RRArm(l1=l1, l2=l2)
+
+
+def test_link_lengths_at_the_ends_of_the_scale_run() -> None:
+    """A micrometre and a thousand kilometres: the inverse kinematics of a point at the
+    middle of the reach gives it back."""
+    for scale in (1e-3, 1e9):
+        arm = RRArm(l1=scale, l2=scale)
+        lam, mu = arm.inverse(scale, scale, 1)
+        assert arm.position(lam, mu) == pytest.approx((scale, scale), rel=1e-12)
+
+
 def test_branch_argument_is_checked() -> None:
     with pytest.raises(ValueError, match=r"`branch` must be \+1 or -1, but got branch=0"):
         RRArm(l1=1.0, l2=1.0).inverse(1.0, 0.5, 0)

@@ -251,6 +251,12 @@ def test_circle_geometry(sweep_deg: float) -> None:
         ({"radius": 0.0}, r"`radius > 0` must hold, but got radius=0\.0\."),
         ({"radius": -2.0}, r"`radius > 0` must hold, but got radius=-2\.0\."),
         ({"radius": math.inf}, r"`radius` must be finite, but got radius=inf\."),
+        # A radius of 1e-300 made a path of 0 mm, and a traceback in the reach check.
+        (
+            {"radius": 1e-300},
+            r"^`0\.001 <= radius <= 1e9` must hold \(mm\), but got radius=1e-300\.",
+        ),
+        ({"radius": 2e9}, r"^`0\.001 <= radius <= 1e9` must hold \(mm\)"),
         ({"sweep_deg": 0.0}, r"`sweep_deg != 0` must hold, but got sweep_deg=0\.0\."),
         ({"sweep_deg": -360.5}, r"`\|sweep_deg\| <= 360` must hold, but got sweep_deg=-360\.5\."),
         ({"sweep_deg": math.nan}, r"`sweep_deg` must be finite, but got sweep_deg=nan\."),
@@ -285,6 +291,11 @@ def test_line(rng: random.Random) -> None:
         ((1.0, 2.0), (1.0, 2.0), r"`start != end` must hold, but got start=\(1\.0, 2\.0\)"),
         ((math.nan, 2.0), (1.0, 2.0), r"`start` must be finite, but got start=\(nan, 2\.0\)\."),
         ((0.0, 0.0), (1.0, -math.inf), r"`end` must be finite, but got end=\(1\.0, -inf\)\."),
+        (
+            (0.0, 0.0),
+            (0.0, 1e-7),
+            r"^`0\.001 <= length <= 1e9` must hold \(mm\), but got length=1e-07",
+        ),
     ],
 )
 def test_line_validation(start: tuple, end: tuple, match: str) -> None:

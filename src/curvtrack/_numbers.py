@@ -5,7 +5,21 @@ from __future__ import annotations
 
 import numbers
 
-__all__ = ["is_number", "is_whole_number", "require_numbers"]
+__all__ = [
+    "MAX_LENGTH",
+    "MIN_LENGTH",
+    "is_number",
+    "is_whole_number",
+    "require_length",
+    "require_numbers",
+]
+
+#: The lengths (mm) an arm's link, a circle's radius or a line may have: a micrometre to a
+#: thousand kilometres. Far outside them the arithmetic of a run (squares of lengths, the
+#: cube of the pole's distance) overflows or underflows, and a run ends in an
+#: OverflowError or a division by zero, or reports a path of 0 mm.
+MIN_LENGTH = 1e-3
+MAX_LENGTH = 1e9
 
 
 def is_number(value: object) -> bool:
@@ -21,3 +35,10 @@ def require_numbers(**values: object) -> None:
     for key, value in values.items():
         if not is_number(value):
             raise TypeError(f"`{key}` must be a number, but got {key}={value!r}.")
+
+
+def require_length(key: str, value: float) -> None:
+    """Raise ``ValueError`` when ``value`` (mm, positive and finite) is outside
+    [:data:`MIN_LENGTH`, :data:`MAX_LENGTH`]."""
+    if not MIN_LENGTH <= value <= MAX_LENGTH:
+        raise ValueError(f"`0.001 <= {key} <= 1e9` must hold (mm), but got {key}={value!r}.")

@@ -9,6 +9,7 @@ one run's files; the ``track`` command uses it too.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,9 +109,10 @@ def write_run(
 ) -> list[Path]:
     """Write one run's files in ``out_dir`` (created) and return their paths.
 
-    ``steps.csv`` (the per-step table), ``summary.json`` (the summary's keys),
-    ``config.yaml`` (``config``, the resolved config, when given) and, with ``plot``,
-    ``fig_path.png`` and ``fig_joints_error.png``.
+    ``steps.csv`` (the per-step table), ``summary.json`` (the summary's keys; a figure
+    that is not a finite number, as the overshoot of a limit near the floats' largest, is
+    ``null``: JSON has no infinity), ``config.yaml`` (``config``, the resolved config, when
+    given) and, with ``plot``, ``fig_path.png`` and ``fig_joints_error.png``.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -118,7 +120,12 @@ def write_run(
     result.write_steps_csv(steps)
     written.append(steps)
     summary = out_dir / SUMMARY_FILE
-    summary.write_text(json.dumps(result.summary.to_dict(), indent=2) + "\n", encoding="utf-8")
+    figures = {
+        key: None if isinstance(value, float) and not math.isfinite(value) else value
+        for key, value in result.summary.to_dict().items()
+    }
+    text = json.dumps(figures, indent=2, allow_nan=False)
+    summary.write_text(text + "\n", encoding="utf-8")
     written.append(summary)
     if config is not None:
         import yaml

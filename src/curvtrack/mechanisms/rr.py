@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from curvtrack._numbers import is_number
+from curvtrack._numbers import is_number, require_length
 from curvtrack.speed_ratios import SpeedRatios, rr_speed_ratios
 
 
@@ -32,6 +32,7 @@ class RRArm:
                 raise TypeError(f"`{key}` must be a number (mm), but got {key}={value!r}.")
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
+            require_length(key, value)
 
     @property
     def name(self) -> str:

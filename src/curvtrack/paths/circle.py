@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from curvtrack._numbers import require_numbers
+from curvtrack._numbers import require_length, require_numbers
 from curvtrack.paths._checks import as_point, require_finite
 from curvtrack.paths.base import DesiredPath, PathPoint
 
@@ -37,6 +37,7 @@ class CirclePath(DesiredPath):
         require_finite(center=(cx, cy), radius=radius, start_deg=start_deg, sweep_deg=sweep_deg)
         if not radius > 0.0:
             raise ValueError(f"`radius > 0` must hold, but got radius={radius!r}.")
+        require_length("radius", radius)
         if sweep_deg == 0.0:
             raise ValueError(f"`sweep_deg != 0` must hold, but got sweep_deg={sweep_deg!r}.")
         if abs(sweep_deg) > 360.0:

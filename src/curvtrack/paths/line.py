@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from curvtrack._numbers import require_length
 from curvtrack.paths._checks import as_point, require_finite
 from curvtrack.paths.base import DesiredPath, PathPoint
 
@@ -27,6 +28,7 @@ class LinePath(DesiredPath):
             raise ValueError(f"`start != end` must hold, but got start={start!r}, end={end!r}.")
         self._x0, self._y0 = float(x0), float(y0)
         span = math.hypot(x1 - x0, y1 - y0)
+        require_length("length", span)
         self._tx, self._ty = (x1 - x0) / span, (y1 - y0) / span
         super().__init__(name=name, u_start=0.0, u_end=span)
 

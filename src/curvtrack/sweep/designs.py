@@ -441,8 +441,7 @@ def parse_design(spec: Any) -> Design:
             for key in run:
                 if not isinstance(key, str):
                     raise StudyError(
-                        f"design.runs[{k}]: keys must be dotted config keys (text), but got "
-                        f"{key!r}"
+                        f"design.runs[{k}]: keys must be dotted config keys (text), but got {key!r}"
                     )
         return ListDesign(runs=tuple(runs))
     samples, seed = spec.get("samples"), spec.get("seed", 0)

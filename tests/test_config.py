@@ -230,6 +230,46 @@ def test_exponent_numbers_are_floats(tmp_path: Path) -> None:
     assert config.tracker.curvature_limit == 0.001
 
 
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        # YAML 1.1 (PyYAML) read these as 8, 90, 5, 10, 5430.5 and 1000.5.
+        ("010", 10),
+        ("1:30", "1:30"),
+        ("0b101", "0b101"),
+        ("1_0", "1_0"),
+        ("1:30.5", "1:30.5"),
+        ("1_000.5", "1_000.5"),
+        ("0x1F", "0x1F"),
+        # YAML 1.2's numbers, as YAML 1.1 reads them or better.
+        ("-12", -12),
+        ("+3", 3),
+        ("1e-3", 0.001),
+        ("-1.5E+3", -1500.0),
+        (".5", 0.5),
+        ("5.", 5.0),
+        ("-.inf", -math.inf),
+    ],
+)
+def test_numbers_are_yaml_1_2s(text: str, expected: object) -> None:
+    """A number in a config means its decimal digits, or is text (which the config's
+    check then refuses by name), with either of the loaders curvtrack reads with."""
+    from curvtrack import config as config_module
+
+    loaders = [config_module._YamlLoader, config_module._FastYamlLoader]
+    for loader in [c for c in loaders if c is not None]:
+        value = yaml.load(f"a: {text}\n", Loader=loader)["a"]
+        assert value == expected, loader
+        assert type(value) is type(expected), loader
+
+
+def test_an_octal_looking_max_steps_is_decimal(tmp_path: Path) -> None:
+    text = (DATA / "paper_table1.yaml").read_text()
+    assert "max_steps: 5000" in text
+    config = load_track_config(write(tmp_path, text.replace("max_steps: 5000", "max_steps: 010")))
+    assert config.tracker.max_steps == 10
+
+
 def test_name_defaults_to_the_stem(tmp_path: Path) -> None:
     data = paper()
     del data["name"]

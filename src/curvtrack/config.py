@@ -155,7 +155,7 @@ def _constructor_error(exc: ValueError, keys: Sequence[str]) -> _KeyedError:
 
 
 class _YamlLoader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 exponent floats and an error on duplicate keys."""
+    """SafeLoader with YAML 1.2's numbers and an error on duplicate keys."""
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Hashable, int] = {}
@@ -176,8 +176,31 @@ class _YamlLoader(yaml.SafeLoader):
         return yaml.constructor.SafeConstructor.construct_mapping(self, node, deep=deep)
 
 
-_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
-_YamlLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
+#: YAML 1.2's decimal numbers, where PyYAML reads YAML 1.1's: there ``1e-3`` is text, and
+#: ``010`` is 8 (octal), ``1:30`` is 90 (base 60), ``0b101`` is 5 and ``1_0`` is 10. A
+#: config's number means what it says, or is text that its check refuses.
+_INT_TAG, _FLOAT_TAG = "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"
+_INT = re.compile(r"^[-+]?[0-9]+$")
+_EXPONENT = r"[eE][-+]?[0-9]+"
+_FLOAT = re.compile(
+    rf"^(?:[-+]?(?:[0-9]+\.[0-9]*(?:{_EXPONENT})?|\.[0-9]+(?:{_EXPONENT})?|[0-9]+{_EXPONENT})"
+    r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+)
+
+
+def _read_yaml_12_numbers(loader: type[yaml.SafeLoader] | type[yaml.CSafeLoader]) -> None:
+    """Make ``loader`` resolve and construct numbers as YAML 1.2 does (see :data:`_INT`)."""
+    loader.yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in entries if tag not in (_INT_TAG, _FLOAT_TAG)]
+        for first, entries in loader.yaml_implicit_resolvers.items()
+    }
+    loader.add_implicit_resolver(_INT_TAG, _INT, list("-+0123456789"))
+    loader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
+    # A leading zero is no octal prefix: ``010`` is ten.
+    loader.add_constructor(_INT_TAG, lambda self, node: int(self.construct_scalar(node)))
+
+
+_read_yaml_12_numbers(_YamlLoader)
 
 #: The same loader on libyaml's parser, where PyYAML has it: several times faster on the
 #: documents it accepts. A document it rejects is parsed again by :class:`_YamlLoader`,
@@ -188,9 +211,7 @@ if getattr(yaml, "__with_libyaml__", False):
     class _CYamlLoader(yaml.CSafeLoader):
         construct_mapping = _YamlLoader.construct_mapping
 
-    _CYamlLoader.add_implicit_resolver(
-        "tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789.")
-    )
+    _read_yaml_12_numbers(_CYamlLoader)
     _FastYamlLoader = _CYamlLoader
 
 

@@ -197,7 +197,12 @@ def _read_yaml_12_numbers(loader: type[yaml.SafeLoader] | type[yaml.CSafeLoader]
     loader.add_implicit_resolver(_INT_TAG, _INT, list("-+0123456789"))
     loader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
     # A leading zero is no octal prefix: ``010`` is ten.
-    loader.add_constructor(_INT_TAG, lambda self, node: int(self.construct_scalar(node)))
+    loader.add_constructor(_INT_TAG, _construct_decimal_int)
+
+
+def _construct_decimal_int(loader: yaml.BaseLoader, node: yaml.Node) -> int:
+    assert isinstance(node, yaml.ScalarNode)
+    return int(loader.construct_scalar(node))
 
 
 _read_yaml_12_numbers(_YamlLoader)

@@ -283,6 +283,30 @@ def test_a_study_of_more_runs_than_a_sweep_holds_is_refused_before_any_file(
     assert "the study has no `tune` section" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("junk", ["text", "folder"])
+def test_a_part_the_store_did_not_write_is_a_one_line_error(
+    small_study: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], junk: str
+) -> None:
+    """A file (or a folder) in parts/ that is no Parquet part: every later sweep there
+    raised ArrowInvalid. It is named, and the stored results stay as they were."""
+    out = tmp_path / "o"
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot"]) == 0
+    before = (out / "results.csv").read_bytes()
+    bad = out / "parts" / "part-zzz.parquet"
+    bad.parent.mkdir(exist_ok=True)
+    if junk == "text":
+        bad.write_text("junk")
+    else:
+        bad.mkdir()
+    capsys.readouterr()
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith(f"curvtrack: error: {bad}: not a part of stored results (")
+    assert err.rstrip().endswith("move it away, or run with --fresh")
+    assert (out / "results.csv").read_bytes() == before
+
+
 # -- resume in a real process ----------------------------------------------------------------
 
 

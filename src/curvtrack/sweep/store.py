@@ -22,6 +22,8 @@ from typing import Any
 
 import pandas as pd
 
+from curvtrack.sweep.designs import StudyError
+
 __all__ = ["ResultsStore", "atomic_write", "atomic_write_text", "table_frame"]
 
 
@@ -162,7 +164,16 @@ class ResultsStore:
         def read(file: Path) -> pa.Table:
             table = self._written.get(file)
             if table is None:
-                return pq.read_table(file, columns=wanted)
+                try:
+                    return pq.read_table(file, columns=wanted)
+                except (OSError, pa.ArrowInvalid) as exc:
+                    # Not written by the store (which renames a part in place whole): the
+                    # user decides, as its rows would be lost.
+                    reason = " ".join(str(exc).split())
+                    raise StudyError(
+                        f"{file}: not a part of stored results ({reason}); move it away, or "
+                        "run with --fresh"
+                    ) from None
             return table if wanted is None else table.select(wanted)
 
         # Oldest first: the table's rows, the parts (by time), the rows held.

@@ -662,6 +662,24 @@ def test_trials_csv_is_the_same_file_whatever_the_hash_seed(
     assert tables[0].equals(tables[1])
 
 
+def test_a_categorical_of_several_types_is_tuned_and_stored_as_text(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """``[3, x]``: the trials of ``x`` fail their validation and say so; the table holds
+    the values' texts (storing the first batch raised ArrowInvalid)."""
+    study = write_study(
+        "name: t\nbase: {configs}/paper_table1.yaml\n"
+        "parameters: {{tracker.position_error_limit: [3, x]}}\n"
+        "tune: {{sampler: {{type: random, seed: 1}}, trials: 6, batch: 2}}\n"
+    )
+    outcome = tune(study, out=tmp_path / "o", plot=False)
+    assert len(outcome.per_trial) == 6
+    trials = pd.read_csv(tmp_path / "o" / "trials.csv", dtype={"tracker.position_error_limit": str})
+    assert set(trials["tracker.position_error_limit"]) == {"3", "x"}
+    assert (trials.loc[trials["tracker.position_error_limit"] == "x", "status"] == "failed").all()
+    assert (trials.loc[trials["tracker.position_error_limit"] == "3", "status"] == "ok").all()
+
+
 @pytest.mark.parametrize("phase", ["ask", "tell"])
 def test_ctrl_c_while_trials_are_asked_or_told_leaves_none_running(
     write_study: Callable[..., Path],

@@ -31,7 +31,7 @@ import pandas as pd
 
 from curvtrack import __version__
 from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
-from curvtrack.sweep.store import ResultsStore, table_frame
+from curvtrack.sweep.store import ResultsStore, column_array, table_frame
 from curvtrack.sweep.study import METRICS, Expansion, QuickRuns, Study, load_study
 from curvtrack.sweep.worker import (
     ENGINES,
@@ -134,21 +134,9 @@ def design_columns(study: Study, expansion: Expansion) -> dict[str, Any]:
     }
     for name in study.parameter_names:
         if name not in columns:
-            columns[name] = _parameter_array([points[i].get(name) for i in expansion.points])
+            columns[name] = column_array([points[i].get(name) for i in expansion.points])
     columns["config"] = pa.array(expansion.config_texts(), pa.string())
     return columns
-
-
-def _parameter_array(values: list[Any]) -> Any:
-    import pyarrow as pa
-
-    try:
-        return pa.array(values)
-    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
-        # Values of more than one type (a list such as [100, "x"]; the runs the config
-        # rejects fail), or integers past 64 bits: a column holds one type, so this one
-        # holds each value's text.
-        return pa.array([None if v is None else str(v) for v in values], pa.string())
 
 
 #: The type of each column the table always has (for a column no stored row gave).

@@ -24,7 +24,19 @@ import pandas as pd
 
 from curvtrack.sweep.designs import StudyError
 
-__all__ = ["ResultsStore", "atomic_write", "atomic_write_text", "table_frame"]
+__all__ = ["ResultsStore", "atomic_write", "atomic_write_text", "column_array", "table_frame"]
+
+
+def column_array(values: list[Any]) -> Any:
+    """``values`` as one Arrow column: of their type, or of their texts when they have more
+    than one (a parameter such as ``[100, "x"]``, whose run of ``"x"`` fails) or are
+    integers past 64 bits, since a column holds one type."""
+    import pyarrow as pa
+
+    try:
+        return pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
+        return pa.array([None if v is None else str(v) for v in values], pa.string())
 
 
 def _nullable() -> dict[Any, Any]:
@@ -88,14 +100,9 @@ class ResultsStore:
 
         try:
             table = pa.table(columns)
-        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a column
-            frame = pd.DataFrame(dict(columns))
-            final = self._part_name()
-            atomic_write(
-                final, lambda tmp: frame.to_parquet(tmp, index=False, use_dictionary=False)
-            )
-        else:
-            final = self._write_part(table)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
+            table = pa.table({name: column_array(list(v)) for name, v in columns.items()})
+        final = self._write_part(table)
         self.rows_written += len(next(iter(columns.values()), ()))
         return final
 

@@ -120,6 +120,31 @@ def test_tangent_must_be_unit() -> None:
         curvtrack.speed_ratios(500.0, 500.0, 0.1, 0.5, (1.0, 1.0), 0.0)
 
 
+@pytest.mark.parametrize(
+    ("change", "error", "message"),
+    [
+        # l1 = 0 divided by zero; a negative one, text and True gave numbers.
+        ({"l1": 0.0}, ValueError, r"^`l1 > 0` must hold, but got l1=0\.0\.$"),
+        ({"l2": -5.0}, ValueError, r"^`l2 > 0` must hold, but got l2=-5\.0\.$"),
+        ({"l1": "500"}, TypeError, r"^`l1` must be a number, but got l1='500'\.$"),
+        ({"l2": True}, TypeError, r"^`l2` must be a number, but got l2=True\.$"),
+        ({"l1": 1e200}, ValueError, r"^`0\.001 <= l1 <= 1e9` must hold \(mm\)"),
+        ({"lam": math.nan}, ValueError, r"^`lam` must be finite, but got lam=nan\.$"),
+        ({"curvature": math.inf}, ValueError, r"^`curvature` must be finite"),
+        # A text was read as (1, 0), three components cut to two, one an IndexError.
+        ({"tangent": "10"}, TypeError, r"^`tangent` must be a vector \(tx, ty\) of two numbers"),
+        ({"tangent": (1.0, 0.0, 0.0)}, TypeError, r"^`tangent` must be a vector"),
+        ({"tangent": (1.0,)}, TypeError, r"^`tangent` must be a vector"),
+    ],
+)
+def test_speed_ratios_names_a_bad_argument(change: dict, error: type, message: str) -> None:
+    args = {"l1": 500.0, "l2": 500.0, "lam": 0.1, "mu": 0.5, "tangent": (1.0, 0.0)}
+    args["curvature"] = 0.0
+    args |= change
+    with pytest.raises(error, match=message):
+        curvtrack.speed_ratios(**args)
+
+
 def test_dwell_gives_infinite_ratio_not_an_error() -> None:
     """Tangent through the pole at the elbow: lambda dwells, n is infinite, m is zero."""
     arm = RRArm(l1=500.0, l2=300.0)

@@ -18,6 +18,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from curvtrack._numbers import is_number, require_length, require_numbers
+
 __all__ = ["SpeedRatios", "rr_speed_ratios", "speed_ratios", "speed_ratios_from_partials"]
 
 
@@ -126,9 +128,26 @@ def speed_ratios(
     """Speed ratios of an RR arm with links ``l1``, ``l2`` (mm) at pose ``(lam, mu)`` (rad).
 
     ``tangent`` is the desired unit tangent at C in the global frame; ``curvature`` (1/mm)
-    is signed relative to it, positive turning left.
+    is signed relative to it, positive turning left. Arguments of the wrong kind are a
+    ``TypeError`` and values out of range a ``ValueError``, each naming the argument.
     """
-    tx, ty = float(tangent[0]), float(tangent[1])
+    require_numbers(l1=l1, l2=l2, lam=lam, mu=mu, curvature=curvature)
+    for key, length in (("l1", l1), ("l2", l2)):
+        if not (math.isfinite(length) and length > 0.0):
+            raise ValueError(f"`{key} > 0` must hold, but got {key}={length!r}.")
+        require_length(key, length)
+    for key, value in (("lam", lam), ("mu", mu), ("curvature", curvature)):
+        if not math.isfinite(value):
+            raise ValueError(f"`{key}` must be finite, but got {key}={value!r}.")
+    try:
+        parts: tuple[object, ...] = tuple(tangent)
+    except TypeError:
+        parts = ()
+    if isinstance(tangent, str | bytes) or len(parts) != 2 or not all(map(is_number, parts)):
+        raise TypeError(
+            f"`tangent` must be a vector (tx, ty) of two numbers, but got tangent={tangent!r}."
+        )
+    tx, ty = float(parts[0]), float(parts[1])  # type: ignore[arg-type]
     norm = math.hypot(tx, ty)
     if not math.isclose(norm, 1.0, rel_tol=1e-6):
         raise ValueError(f"`tangent` must be a unit vector, but got |tangent| = {norm!r}.")

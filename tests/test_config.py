@@ -451,6 +451,12 @@ def test_link_lengths_positive(key: str, value: float) -> None:
             {},
             r"^path\.x_start: `x_start != x_end` must hold",
         ),
+        # A path 1e100 mm long reported 0 mm reachable, 1e307 mm a NaN length.
+        (
+            {"type": "polynomial", "coefficients": [1.0], "x_start": 5.0, "x_end": -1e100},
+            {},
+            r"^path\.x_end: `0\.001 <= \|x_end - x_start\| <= 1e9` must hold \(mm\)",
+        ),
     ],
 )
 def test_path_constructor_errors(

@@ -245,6 +245,17 @@ def test_circle_geometry(sweep_deg: float) -> None:
     assert -start.ty * (-3.0 - start.x) + start.tx * (7.0 - start.y) == pytest.approx(sign * radius)
 
 
+def test_a_circle_start_past_a_turn_is_the_start_within_one() -> None:
+    """start_deg 1e20 (280 degrees past whole turns, exactly) gave a run of 1420 mm error
+    and a negative coverage: the angle's arithmetic lost its digits."""
+    far = CirclePath((300.0, 400.0), 250.0, 1e20, 220.0)
+    near = CirclePath((300.0, 400.0), 250.0, math.fmod(1e20, 360.0), 220.0)
+    assert math.fmod(1e20, 360.0) == 280.0
+    for u in (0.0, 0.7, far.u_end):
+        assert far.point(u) == near.point(u)
+    assert CirclePath((0.0, 0.0), 1.0, -90.0, 90.0).start_deg == -90.0  # within a turn: itself
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

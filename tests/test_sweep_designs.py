@@ -104,6 +104,12 @@ def test_list_design_takes_explicit_runs() -> None:
     ("name", "spec", "message"),
     [
         ("p", {"low": 5, "high": 1, "num": 3}, r"parameters\.p: `low <= high` must hold"),
+        # Its values were infinite and NaN.
+        (
+            "p",
+            {"low": -1e308, "high": 1e308, "num": 3},
+            r"^parameters\.p: `high - low` must be finite, but got \(low=-1e\+308, high=1e\+308\)$",
+        ),
         ("p", [], r"parameters\.p: the list of values is empty"),
         (
             "p",

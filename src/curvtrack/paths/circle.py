@@ -44,7 +44,9 @@ class CirclePath(DesiredPath):
             raise ValueError(f"`|sweep_deg| <= 360` must hold, but got sweep_deg={sweep_deg!r}.")
         self.center = (cx, cy)
         self.radius = float(radius)
-        self.start_deg = float(start_deg)
+        # Reduced exactly (``fmod`` has no rounding), so that a start of 1e20 degrees is an
+        # angle the arithmetic of a run can turn, and any start within a turn is itself.
+        self.start_deg = math.fmod(float(start_deg), 360.0)
         self.sweep_deg = float(sweep_deg)
         self._cx, self._cy = self.center
         self._theta0 = math.radians(self.start_deg)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from curvtrack._numbers import require_numbers
+from curvtrack._numbers import require_length, require_numbers
 from curvtrack.paths._checks import require_finite
 from curvtrack.paths.base import DesiredPath
 
@@ -35,6 +35,7 @@ class PolynomialPath(DesiredPath):
         require_finite(coefficients=self.coefficients, x_start=x_start, x_end=x_end)
         if x_start == x_end:
             raise ValueError(f"`x_start != x_end` must hold, but got ({x_start=}, {x_end=}).")
+        require_length("|x_end - x_start|", abs(float(x_end) - float(x_start)))
         self.x_start, self.x_end = float(x_start), float(x_end)
         self.sigma = 1.0 if x_end > x_start else -1.0
         # Coefficients of y, y', y'', y''' highest power first, for Horner's rule.

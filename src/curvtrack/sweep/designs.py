@@ -87,6 +87,9 @@ class Range:
             raise StudyError(f"{where}: `low` and `high` must be finite, but got ({low=}, {high=})")
         if low > high:
             raise StudyError(f"{where}: `low <= high` must hold, but got ({low=}, {high=})")
+        if not math.isfinite(high - low):
+            # Its values, low + u (high - low), would be infinite or NaN.
+            raise StudyError(f"{where}: `high - low` must be finite, but got ({low=}, {high=})")
         if self.log and low <= 0:
             raise StudyError(f"{where}: a log range needs `low > 0`, but got ({low=}, {high=})")
         if self.num is not None and self.num < 1:

@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from curvtrack.cli import main
+from curvtrack.config import config_from_dict, load_track_config, run_track
 from curvtrack.sweep import StudyError, load_study, run, run_study
 from curvtrack.sweep import worker as worker_module
 from curvtrack.sweep.study import METRICS
@@ -221,6 +222,35 @@ def test_bad_studies(tmp_path: Path, body: str, message: str) -> None:
     with pytest.raises(StudyError, match=message) as info:
         load_study(path)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("design", ["grid", "list"])
+def test_a_varied_waypoints_file_is_relative_to_the_study(tmp_path: Path, design: str) -> None:
+    """``path.file`` varied by a study names files beside the study, as its ``base`` and
+    ``paths`` do (every run failed, with advice for the Python API); each run is the one
+    ``curvtrack track`` gives with that file."""
+    import shutil
+
+    (tmp_path / "data").mkdir()
+    shutil.copy(CONFIGS / "data" / "waypoints.csv", tmp_path / "data" / "a.csv")
+    rows = (CONFIGS / "data" / "waypoints.csv").read_text().splitlines()
+    # The same arc without its last point: another path of the same kind.
+    (tmp_path / "data" / "b.csv").write_text("\n".join(rows[:-1]) + "\n")
+    files = "[data/a.csv, data/b.csv]"
+    chosen = (
+        f"design: {{type: grid}}\nparameters: {{path.file: {files}}}\n"
+        if design == "grid"
+        else "design: {type: list, runs: [{path.file: data/a.csv}, {path.file: data/b.csv}]}\n"
+    )
+    study_file = tmp_path / "study.yaml"
+    study_file.write_text(f"name: files\nbase: {CONFIGS / 'waypoints_csv.yaml'}\n{chosen}")
+    table = run_study(load_study(study_file), workers=1, out=tmp_path / "o", progress=False).table
+    assert table["status"].tolist() == ["ok", "ok"], table["error"].tolist()
+    for name, steps in zip(("a", "b"), table["steps"], strict=True):
+        config = load_track_config(CONFIGS / "waypoints_csv.yaml").resolved()
+        config["path"]["file"] = str(tmp_path / "data" / f"{name}.csv")
+        assert steps == run_track(config_from_dict(config)).summary.steps
+    assert table["steps"].iloc[0] != table["steps"].iloc[1]
 
 
 def test_a_study_file_that_is_not_utf8_is_an_error(tmp_path: Path) -> None:

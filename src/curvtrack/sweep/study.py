@@ -568,6 +568,25 @@ def load_study(source: str | Path) -> Study:
     return study_from_dict(data, source=source, text=text)
 
 
+#: The key of a waypoint path's CSV file, relative to the file that names it.
+_FILE_KEY = "path.file"
+
+
+def _file_resolved(value: Value, folder: Path) -> Value:
+    """A relative waypoints file a study varies, made absolute against the study's folder,
+    as the base config's own file is against the base's."""
+    if isinstance(value, str) and value and not Path(value).is_absolute():
+        return str((folder / value).resolve())
+    return value
+
+
+def _files_resolved(parameter: Parameter, folder: Path) -> Parameter:
+    if parameter.name != _FILE_KEY or not isinstance(parameter, Categorical):
+        return parameter
+    values = tuple(_file_resolved(v, folder) for v in parameter.values)
+    return dataclasses.replace(parameter, values=values)
+
+
 def study_from_dict(
     data: Mapping[str, Any], *, source: Path | None = None, text: str | None = None
 ) -> Study:
@@ -618,8 +637,16 @@ def study_from_dict(
     raw_params = data.get("parameters") or {}
     if not isinstance(raw_params, Mapping):
         raise StudyError(f"parameters: must be a mapping of dotted keys, but got {raw_params!r}")
-    parameters = tuple(parse_parameter(str(k), v) for k, v in raw_params.items())
+    parameters = tuple(
+        _files_resolved(parse_parameter(str(k), v), folder) for k, v in raw_params.items()
+    )
     design = parse_design(data.get("design", {"type": "grid"}))
+    if isinstance(design, ListDesign):
+        runs = tuple(
+            {k: _file_resolved(v, folder) if k == _FILE_KEY else v for k, v in run.items()}
+            for run in design.runs
+        )
+        design = ListDesign(runs=runs)
     if isinstance(design, ListDesign) and parameters and data.get("tune") is None:
         # A tuning searches the parameters whatever the design; a sweep of a list design
         # would leave them out without a word.

@@ -283,6 +283,24 @@ def test_a_study_of_more_runs_than_a_sweep_holds_is_refused_before_any_file(
     assert "the study has no `tune` section" in capsys.readouterr().err
 
 
+@pytest.mark.filterwarnings("default::UserWarning")
+def test_a_librarys_warning_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], write_study: Callable[..., Path]
+) -> None:
+    """scipy warns of a Sobol design of 10 samples (not a power of 2), a common choice: the
+    sweep says so in one line, not in two with a line of scipy's caller."""
+    study = write_study(
+        "name: s\nbase: {configs}/paper_table1.yaml\ndesign: {{type: sobol, samples: 10}}\n"
+        "parameters: {{tracker.theta_gain: {{low: 0.2, high: 0.9}}}}\n"
+    )
+    assert main(["sweep", str(study), "--out", str(tmp_path / "o"), "--no-plot"]) == 0
+    err = capsys.readouterr().err
+    assert err == (
+        "curvtrack: warning: The balance properties of Sobol' points require n to be a "
+        "power of 2.\n"
+    )
+
+
 @pytest.mark.parametrize("junk", ["text", "folder"])
 def test_a_part_the_store_did_not_write_is_a_one_line_error(
     small_study: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], junk: str

@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from curvtrack import __version__
 
@@ -416,7 +417,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         input_errors = (ConfigError, InitialPoseError, UnreachableError, StudyError)
         try:
-            status: int = args.handler(args)
+            with warnings.catch_warnings():
+                # A library's warning (scipy's, on a Sobol design of 1,000 samples, say) in
+                # one line, as the errors are, not with a line of its source code.
+                warnings.showwarning = _show_warning
+                status: int = args.handler(args)
         except input_errors as exc:
             return _fail(_one_line(exc))
         except BrokenPipeError:  # stdout closed early (`curvtrack ... | head`): not an error
@@ -428,6 +433,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     return status
+
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    print(f"{PROG}: warning: {' '.join(str(message).split())}", file=sys.stderr)
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

@@ -104,6 +104,12 @@ def test_list_design_takes_explicit_runs() -> None:
     ("name", "spec", "message"),
     [
         ("p", {"low": 5, "high": 1, "num": 3}, r"parameters\.p: `low <= high` must hold"),
+        # Was reported as an option, `--set tracker..x`.
+        (
+            "tracker..x",
+            [1, 2],
+            r"^parameters\.tracker\.\.x: malformed key: expected dotted\.key with non-empty parts$",
+        ),
         # Its values were infinite and NaN.
         (
             "p",

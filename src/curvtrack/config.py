@@ -728,12 +728,12 @@ def _from_validation_error(
 # -- overrides ------------------------------------------------------------------------------
 
 
-def _split_key(dotted: str) -> list[str]:
+def _split_key(dotted: str, where: str) -> list[str]:
+    """``dotted``'s parts; ``where`` names it in the error (``--set key``, or the key of a
+    study's parameter)."""
     parts = dotted.split(".")
     if not dotted or any(not p.strip() or p != p.strip() for p in parts):
-        raise ConfigError(
-            f"--set {dotted}", "malformed key: expected dotted.key with non-empty parts"
-        )
+        raise ConfigError(where, "malformed key: expected dotted.key with non-empty parts")
     return parts
 
 
@@ -748,7 +748,7 @@ def parse_overrides(overrides: Sequence[str]) -> dict[str, object]:
         dotted = dotted.strip()
         if not sep or not dotted:
             raise ConfigError("--set", f"expected dotted.key=value, got {text!r}")
-        _split_key(dotted)
+        _split_key(dotted, f"--set {dotted}")
         if dotted in parsed:
             raise ConfigError(f"--set {dotted}", "given more than once")
         parsed[dotted] = _parse_yaml(raw, f"--set {dotted}") if raw.strip() else None
@@ -772,7 +772,7 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, object]) ->
     for dotted, value in overrides.items():
         if not isinstance(dotted, str):
             raise TypeError(f"an override's key must be a dotted string, but got {dotted!r}")
-        parts = _split_key(dotted)
+        parts = _split_key(dotted, dotted)
         node: Any = result
         for depth, part in enumerate(parts):
             last = depth == len(parts) - 1

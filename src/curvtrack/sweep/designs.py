@@ -212,6 +212,8 @@ def round_significant(values: np.ndarray) -> list[float]:
 def parse_parameter(name: str, spec: Any) -> Parameter:
     """A parameter from its study-file form: a list, or a mapping with ``low`` and ``high``."""
     where = f"parameters.{name}"
+    if not name or any(not part.strip() or part != part.strip() for part in name.split(".")):
+        raise StudyError(f"{where}: malformed key: expected dotted.key with non-empty parts")
     if isinstance(spec, list):
         for v in spec:
             if not isinstance(v, int | float | str | bool) or (

@@ -472,6 +472,25 @@ def test_a_storage_that_cannot_be_opened_is_a_one_line_error(
     assert re.search(message, err)
 
 
+@pytest.mark.parametrize(("storage", "what"), [("", "no name"), ("{tmp}", "a folder")])
+def test_a_storage_that_is_no_file_name_is_refused(
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    storage: str,
+    what: str,
+) -> None:
+    """``--storage ''`` said "Is a directory: ." (the journal opened as the current folder)."""
+    study = tuned(write_study, "tune: {{trials: 1}}\n")
+    given = storage.format(tmp=tmp_path)
+    argv = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot", "--storage", given]
+    assert main(argv) == 2
+    assert capsys.readouterr().err == (
+        "curvtrack: error: --storage: must be a journal file or a database URL, but got "
+        f"{given!r} ({what})\n"
+    )
+
+
 def test_resuming_with_a_parameter_of_another_kind_is_refused_before_any_trial(
     write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -71,6 +71,11 @@ def open_storage(storage: str | None, out: Path) -> Any:
     from optuna.storages.journal import JournalFileBackend
 
     path = Path(storage) if storage is not None else out / JOURNAL_FILE
+    if storage is not None and (not storage.strip() or path.is_dir()):
+        what = "a folder" if storage.strip() else "no name"
+        raise StudyError(
+            f"--storage: must be a journal file or a database URL, but got {storage!r} ({what})"
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
     return JournalStorage(JournalFileBackend(str(path)))
 
@@ -236,6 +241,8 @@ class Tuner:
                 directions=directions,
                 load_if_exists=True,
             )
+        except StudyError:
+            raise  # the storage's own check, said already
         except (ImportError, ValueError, SQLAlchemyError) as exc:
             # A URL of an unknown database, an unreachable one, a file that is no journal.
             where = self.storage_arg or str(self.out / JOURNAL_FILE)

@@ -364,6 +364,18 @@ def test_autotune_a_path_config(tmp_path: Path, capsys: pytest.CaptureFixture[st
 
 
 @pytest.mark.parametrize(
+    ("max_error", "text"), [(10.0, "10"), (1234567.89, "1234567.89"), (0.1, "0.1")]
+)
+def test_autotunes_bound_is_the_number_given(max_error: float, text: str) -> None:
+    """The constraint holds the bound's digits (``:g`` made 1234567.89 into 1.23457e+06)."""
+    from curvtrack.tune.autotune import autotune_study
+
+    study = autotune_study(CONFIGS / "paths" / "sine.yaml", max_error=max_error)
+    assert study.tune is not None
+    assert study.tune["constraints"][0] == f"max_position_error <= {text}"
+
+
+@pytest.mark.parametrize(
     ("args", "message"),
     [
         (
@@ -371,6 +383,11 @@ def test_autotune_a_path_config(tmp_path: Path, capsys: pytest.CaptureFixture[st
             "must be a positive finite number",
         ),
         (["autotune", "{configs}/nope.yaml", "--max-error", "5"], "no such file"),
+        # The ranges scaled by it overflowed, and a parameter was blamed.
+        (
+            ["autotune", "{configs}/paths/sine.yaml", "--max-error", "1.7e308"],
+            "--max-error: `0 < max_error <= 1e9` must hold (mm), but got 1.7e+308",
+        ),
         (
             ["autotune", "{configs}/paths/sine.yaml", "--max-error", "5", "--seed", "-1"],
             "--seed: `0 <= seed <= 2**32 - 1` must hold, but got seed=-1",

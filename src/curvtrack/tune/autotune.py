@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from curvtrack._numbers import MAX_LENGTH
 from curvtrack.sweep.designs import StudyError
 from curvtrack.sweep.study import Study, load_yaml, study_from_dict
 from curvtrack.tune.spec import check_sampler_seed
@@ -35,13 +36,20 @@ def _is_track_config(data: Any) -> bool:
     return isinstance(data, dict) and "path" in data and "mechanism" in data
 
 
+def _number_text(value: float) -> str:
+    """``value``'s shortest text that reads back as it, without a trailing ``.0``."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
 def autotune_study(
     source: str | Path, *, max_error: float, trials: int = 200, seed: int = 0
 ) -> Study:
     """A tuned study for a track config, or for a path config on the paper's arm."""
     source = Path(source)
-    if not max_error > 0:
-        raise StudyError(f"--max-error: `max_error > 0` must hold, but got {max_error}")
+    if not 0 < max_error <= MAX_LENGTH:
+        # Past 1e9 mm the ranges scaled by it overflow (and no arm is that long).
+        raise StudyError(f"--max-error: `0 < max_error <= 1e9` must hold (mm), but got {max_error}")
     check_sampler_seed(seed, "--seed")
     data, _ = load_yaml(source, "file")
     parameters = {}
@@ -68,7 +76,8 @@ def autotune_study(
         "tune": {
             "objectives": [{"metric": "steps", "direction": "minimize"}],
             "constraints": [
-                f"max_position_error <= {max_error:g}",
+                # Its shortest exact digits: ``:g`` kept six (1234567.89 became 1.23457e+06).
+                f"max_position_error <= {_number_text(max_error)}",
                 f"coverage >= {MIN_COVERAGE:g}",
             ],
             "sampler": {"type": "tpe", "seed": seed},

@@ -3,6 +3,7 @@ scalars included), never a bool (``True`` is an int to Python, but no length or 
 
 from __future__ import annotations
 
+import math
 import numbers
 
 __all__ = [
@@ -38,7 +39,9 @@ def require_numbers(**values: object) -> None:
 
 
 def require_length(key: str, value: float) -> None:
-    """Raise ``ValueError`` when ``value`` (mm, positive and finite) is outside
-    [:data:`MIN_LENGTH`, :data:`MAX_LENGTH`]."""
+    """Raise ``ValueError`` when ``value`` (mm, a number) is not a finite positive length
+    within [:data:`MIN_LENGTH`, :data:`MAX_LENGTH`]."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
     if not MIN_LENGTH <= value <= MAX_LENGTH:
         raise ValueError(f"`0.001 <= {key} <= 1e9` must hold (mm), but got {key}={value!r}.")

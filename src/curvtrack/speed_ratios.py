@@ -132,10 +132,8 @@ def speed_ratios(
     ``TypeError`` and values out of range a ``ValueError``, each naming the argument.
     """
     require_numbers(l1=l1, l2=l2, lam=lam, mu=mu, curvature=curvature)
-    for key, length in (("l1", l1), ("l2", l2)):
-        if not (math.isfinite(length) and length > 0.0):
-            raise ValueError(f"`{key} > 0` must hold, but got {key}={length!r}.")
-        require_length(key, length)
+    require_length("l1", l1)
+    require_length("l2", l2)
     for key, value in (("lam", lam), ("mu", mu), ("curvature", curvature)):
         if not math.isfinite(value):
             raise ValueError(f"`{key}` must be finite, but got {key}={value!r}.")

@@ -30,8 +30,6 @@ class RRArm:
             value = getattr(self, key)
             if not is_number(value):
                 raise TypeError(f"`{key}` must be a number (mm), but got {key}={value!r}.")
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
             require_length(key, value)
 
     @property

@@ -35,8 +35,6 @@ class CirclePath(DesiredPath):
         cx, cy = as_point("center", center)
         require_numbers(radius=radius, start_deg=start_deg, sweep_deg=sweep_deg)
         require_finite(center=(cx, cy), radius=radius, start_deg=start_deg, sweep_deg=sweep_deg)
-        if not radius > 0.0:
-            raise ValueError(f"`radius > 0` must hold, but got radius={radius!r}.")
         require_length("radius", radius)
         if sweep_deg == 0.0:
             raise ValueError(f"`sweep_deg != 0` must hold, but got sweep_deg={sweep_deg!r}.")

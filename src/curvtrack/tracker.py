@@ -116,8 +116,17 @@ def track(
     use_rate = st.step_rule_measure is StepRuleMeasure.GEOMETRIC
     keep_current = st.approach_tangent is ApproachTangent.CURRENT
     chord = st.tangent_estimate is TangentEstimate.CHORD
-    u_end = path.u_end
+    gain = st.theta_gain
+    ratio_limit = st.speed_ratio_limit
+    lookahead = st.step_rule_lookahead
+    kappa_limit, rate_limit = st.curvature_limit, st.curvature_rate_limit
+    max_steps, boundary_margin = st.max_steps, st.boundary_margin
+    u_start, u_end = path.u_start, path.u_end
     u_end_tol = 1e-9 * max(1.0, abs(u_end))
+    # Bound methods, looked up once: the loop below runs millions of times in a study.
+    closest, at_speed = path.closest, path._at_speed
+    position, partials = mechanism.position, mechanism.partials
+    reach_margin, branch_of = mechanism.reach_margin, mechanism.branch
 
     lam, mu = lam0, mu0
     cx, cy = mechanism.position(lam, mu)
@@ -139,8 +148,10 @@ def track(
     branch0 = mechanism.branch(lam, mu)
     log = StepLog()
     rows: list[tuple[Any, ...]] = []  # the steps, for ``log.extend``
+    add_row = rows.append
 
     driving = st.initial_driving
+    lam_drives = driving is Driving.LAMBDA
     # State of the active coordination, set at each correction point.
     base_d = base_o = 0.0  # driving and other variable at the correction point
     r1 = r2 = 0.0  # first- and second-order speed ratios for the active driving variable
@@ -166,9 +177,9 @@ def track(
                 side = 1.0 if (-e.ty * ox + e.tx * oy) >= 0.0 else -1.0  # left of the path?
                 approaching = vx * ox + vy * oy < 0.0
                 if not approaching:
-                    tcx, tcy = _rotate(e.tx, e.ty, -side * st.theta_gain * abs(theta))
+                    tcx, tcy = _rotate(e.tx, e.ty, -side * gain * abs(theta))
                 elif abs(theta) > limit_t:
-                    tcx, tcy = _rotate(e.tx, e.ty, st.theta_gain * theta)
+                    tcx, tcy = _rotate(e.tx, e.ty, gain * theta)
                 elif keep_current:
                     tcx, tcy = vx, vy
                 else:
@@ -177,19 +188,20 @@ def track(
             n, n_p, m, m_p = ratios.n, ratios.n_prime, ratios.m, ratios.m_prime
             # Section 3: switch when the active second-order ratio is over the limit and
             # the other variable's is smaller.
-            own = _abs_or_inf(n_p if driving is Driving.LAMBDA else m_p)
-            other = _abs_or_inf(m_p if driving is Driving.LAMBDA else n_p)
-            if own > st.speed_ratio_limit and other < own:
+            own = _abs_or_inf(n_p if lam_drives else m_p)
+            other = _abs_or_inf(m_p if lam_drives else n_p)
+            if own > ratio_limit and other < own:
                 driving = driving.other
+                lam_drives = not lam_drives
                 # The choice at the start is a selection, not a switch of a running driver.
                 log.switches += 0 if first else 1
-            if driving is Driving.LAMBDA:
+            if lam_drives:
                 base_d, base_o, r1, r2 = lam, mu, n, n_p
             else:
                 base_d, base_o, r1, r2 = mu, lam, m, m_p
             # Section 3.1: the increment sign makes C advance along the corrected tangent.
-            p = mechanism.partials(lam, mu)
-            if driving is Driving.LAMBDA:
+            p = partials(lam, mu)
+            if lam_drives:
                 dx, dy = p[0] + r1 * p[2], p[1] + r1 * p[3]
             else:
                 dx, dy = p[2] + r1 * p[0], p[3] + r1 * p[1]
@@ -198,40 +210,38 @@ def track(
             log.count_correction(driving)
             first = False
 
-        rows.append(
+        add_row(
             (step, lam, mu, cx, cy, e, err, theta, driving, increment, correction, n, n_p, m, m_p)
         )
         if u >= u_end - u_end_tol:
             termination = Termination.PATH_END
             break
-        if step >= st.max_steps:
+        if step >= max_steps:
             termination = Termination.MAX_STEPS
             break
 
         # Section 3.1: binary step-size rule on the curvature properties at E.
         kappa, rate = e.curvature, e.curvature_rate
-        if st.step_rule_lookahead > 0.0:
-            ahead = path.at(min(u_end, u + st.step_rule_lookahead / speed))
+        if lookahead > 0.0:
+            ahead = path.at(min(u_end, u + lookahead / speed))
             kappa = max(abs(kappa), abs(ahead.curvature))
             rate = max(abs(rate), abs(ahead.curvature_rate))
-        coarse = abs(kappa) <= st.curvature_limit and (
-            not use_rate or abs(rate) <= st.curvature_rate_limit
-        )
+        coarse = abs(kappa) <= kappa_limit and (not use_rate or abs(rate) <= rate_limit)
         increment = sign * (big if coarse else small)
         h += increment
         d_new = base_d + h
         o_new = base_o + (r1 + 0.5 * r2 * h) * h  # eq. (9) or (10)
-        if driving is Driving.LAMBDA:
+        if lam_drives:
             new_lam, new_mu = d_new, o_new
         else:
             new_lam, new_mu = o_new, d_new
-        if mechanism.branch(new_lam, new_mu) != branch0:
+        if branch_of(new_lam, new_mu) != branch0:
             termination = Termination.WORKSPACE_BOUNDARY
             break
         lam, mu = new_lam, new_mu
         step += 1
         prev_x, prev_y = cx, cy
-        cx, cy = mechanism.position(lam, mu)
+        cx, cy = position(lam, mu)
 
         # Section 3.2: sense the errors. E is searched near where the last E moves when C's
         # displacement is projected on the path's tangent there, within a quarter of the
@@ -240,16 +250,16 @@ def track(
         mx, my = cx - prev_x, cy - prev_y
         moved = math.hypot(mx, my)
         ahead_u = u + (mx * e.tx + my * e.ty) / speed
-        hint = min(max(ahead_u, path.u_start), u_end)
-        u = path.closest(cx, cy, u_hint=hint, window=0.25 * (moved + err) + 1.0)
-        e, speed = path._at_speed(u)
+        hint = min(max(ahead_u, u_start), u_end)
+        u = closest(cx, cy, u_hint=hint, window=0.25 * (moved + err) + 1.0)
+        e, speed = at_speed(u)
         err = math.hypot(cx - e.x, cy - e.y)
         if chord:
             vx, vy = cx - prev_x, cy - prev_y
         else:
-            p = mechanism.partials(lam, mu)
+            p = partials(lam, mu)
             slope = r1 + r2 * h
-            if driving is Driving.LAMBDA:
+            if lam_drives:
                 vx, vy = p[0] + slope * p[2], p[1] + slope * p[3]
             else:
                 vx, vy = p[2] + slope * p[0], p[3] + slope * p[1]
@@ -259,11 +269,8 @@ def track(
         theta = math.atan2(e.tx * vy - e.ty * vx, e.tx * vx + e.ty * vy)
         # C at the edge of the workspace, or E where the arm cannot follow: the end. This is
         # checked before a correction, which would be computed at a singular pose.
-        if (
-            mechanism.reach_margin(cx, cy) <= st.boundary_margin
-            or mechanism.reach_margin(e.x, e.y) < 0.0
-        ):
-            rows.append(
+        if reach_margin(cx, cy) <= boundary_margin or reach_margin(e.x, e.y) < 0.0:
+            add_row(
                 (step, lam, mu, cx, cy, e, err, theta, driving, increment, False, n, n_p, m, m_p)
             )
             termination = Termination.WORKSPACE_BOUNDARY

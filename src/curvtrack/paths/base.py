@@ -251,6 +251,7 @@ class DesiredPath(ABC):
         on or beyond its edge), the sampled search answers. ``d``: :meth:`derivatives` at
         the hint, when the caller has them (its point and Newton's first step are those).
         """
+        # The tracker's every step comes here: the overheads are kept out of the loop.
         knots, cumulative = self._table()
         bounds = self._curvature_bounds()
         last = len(knots) - 2
@@ -258,24 +259,28 @@ class DesiredPath(ABC):
         k_hi = min(bisect.bisect_right(knots, hi) - 1, last)
         if d is None:
             d = self.derivatives(hint)
-        ex, ey = d[0] - x, d[1] - y
+        px, py, dx, dy, ddx, ddy, _, _ = d
+        ex, ey = px - x, py - y
         reach = math.sqrt(ex * ex + ey * ey) + (cumulative[k_hi + 1] - cumulative[k_lo])
-        if not max(bounds[k_lo : k_hi + 1]) * reach < self.convex_margin:
+        bound = bounds[k_lo] if k_lo == k_hi else max(bounds[k_lo : k_hi + 1])
+        if not bound * reach < self.convex_margin:
             return math.nan
         u = hint
         edge_tol = 1e-9 * (hi - lo)
-        for i in range(_NEWTON_ITERATIONS):
-            px, py, dx, dy, ddx, ddy, _, _ = d if i == 0 else self.derivatives(u)
-            ex, ey = px - x, py - y
+        inner_lo, inner_hi = lo + edge_tol, hi - edge_tol
+        derivatives = self.derivatives
+        for _ in range(_NEWTON_ITERATIONS):
             gp = dx * dx + dy * dy + ex * ddx + ey * ddy
             if not gp > 0.0:
                 break
             new = u - (ex * dx + ey * dy) / gp
-            if not lo + edge_tol < new < hi - edge_tol:
+            if not inner_lo < new < inner_hi:
                 break
             if abs(new - u) <= 1e-13 * (1.0 + abs(u)):
                 return new
             u = new
+            px, py, dx, dy, ddx, ddy, _, _ = derivatives(u)
+            ex, ey = px - x, py - y
         return math.nan
 
     def _descend(self, x: float, y: float, inner: float, edge: float) -> float:

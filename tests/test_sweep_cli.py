@@ -171,6 +171,36 @@ def test_bad_sweep_and_compare_arguments(
     assert "Traceback" not in "\n".join(err)
 
 
+@pytest.mark.parametrize(
+    ("cell", "message"),
+    [
+        ('{"mechanism": ', r"is not a JSON mapping \(Expecting value: line 1"),
+        ("[1, 2]", r"not a JSON mapping \(a list, not a mapping\); the results table is damaged"),
+        (None, r"has no valid config"),
+    ],
+)
+def test_compare_names_a_damaged_config_cell_of_a_study_table(
+    cell: str | None,
+    message: str,
+    small_study: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    out = tmp_path / "out"
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot", "--workers", "1"]) == 0
+    table = pd.read_parquet(out / "results.parquet")
+    table["config"] = table["config"].astype(object)
+    table.loc[0, "config"] = cell
+    table.to_parquet(out / "results.parquet")
+    capsys.readouterr()
+    ref = f"{out}@{table['run_id'].iloc[0]}"
+    assert main(["compare", ref, str(CONFIGS / "paper_table1.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"curvtrack: error: {ref}: ")
+    assert re.search(message, err[0]), err
+
+
 def test_a_base_setting_that_cannot_run_is_left_out_of_the_overlay_with_a_note(
     write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

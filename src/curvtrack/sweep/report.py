@@ -110,9 +110,21 @@ def _row_config(table: pd.DataFrame, run_id: str, where: str) -> tuple[str, dict
         found = "no run" if matches.empty else f"{len(matches)} runs"
         raise StudyError(f"{where}: {found} with an id starting {run_id!r}")
     row = matches.iloc[0]
-    if not row["config"]:
+    text = row["config"]
+    if not isinstance(text, str) or not text:  # a failed run's empty text, or a missing cell
         raise StudyError(f"{where}: run {row['run_id']} has no valid config ({row['error']})")
-    return str(row["run_id"]), json.loads(row["config"])
+    try:
+        config = json.loads(text)
+    except ValueError as exc:
+        config, problem = None, _line(exc)
+    else:
+        problem = f"a {type(config).__name__}, not a mapping"
+    if not isinstance(config, dict):
+        raise StudyError(
+            f"{where}: the config of run {row['run_id']} is not a JSON mapping ({problem}); "
+            "the results table is damaged"
+        )
+    return str(row["run_id"]), config
 
 
 def resolve_ref(text: str) -> RunRef:

@@ -503,7 +503,7 @@ def test_spline_validation(points: list, match: str) -> None:
 # -- waypoint files -----------------------------------------------------------------------
 def test_read_waypoints_csv(tmp_path: Path) -> None:
     file = tmp_path / "w.csv"
-    file.write_text("label, y ,x\na,1.5,2\nb,-3e2,4.25\n\nc,0,0\n", encoding="utf-8")
+    file.write_text("label, y ,x\na,1.5,2\nb,-3e2,4.25,,\n\nc,0,0\n", encoding="utf-8")
     assert read_waypoints_csv(file) == [(2.0, 1.5), (4.25, -300.0), (0.0, 0.0)]
     assert read_waypoints_csv(str(file)) == read_waypoints_csv(file)
 
@@ -517,6 +517,10 @@ def test_read_waypoints_csv(tmp_path: Path) -> None:
         ("x,y\n1,2\ninf,4\n", r"w\.csv', row 2: x must be finite, but got 'inf'\."),
         ("x,y\n1,2\n", r"w\.csv' must hold at least two rows, but holds 1\."),
         ("", r"w\.csv' is empty"),
+        ("x,y,x\n1,2,3\n3,4,5\n", r"w\.csv' has 2 columns 'x': which one holds the waypoints"),
+        # Decimal commas: read as x=1, y=5 the row would be wrong silently.
+        ("x,y\n1,5,2,5\n3,0,4,0\n", r"w\.csv', row 1: 4 cells, but the header names 2 columns"),
+        ("x,y\n1,2\n3,1_0\n", r"w\.csv', row 2: y must be a number, but got '1_0'\."),
     ],
 )
 def test_read_waypoints_csv_errors(tmp_path: Path, text: str, match: str) -> None:

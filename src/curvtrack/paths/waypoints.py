@@ -189,11 +189,23 @@ def _read_rows(path: Path) -> list[tuple[float, float]]:
                 raise ValueError(
                     f"waypoints file {str(path)!r} has no column {key!r} (columns: {columns})."
                 )
+            if columns.count(key) > 1:
+                raise ValueError(
+                    f"waypoints file {str(path)!r} has {columns.count(key)} columns {key!r}: "
+                    f"which one holds the waypoints is ambiguous (columns: {columns})."
+                )
         ix, iy = columns.index("x"), columns.index("y")
         points = []
         for row_number, row in enumerate(reader, start=1):
             if not row:
                 continue
+            if any(cell.strip() for cell in row[len(columns) :]):
+                # e.g. decimal commas, ``1,5,2,5``: read as x=1, y=5 it would be wrong silently.
+                # (Empty cells past the header's, a spreadsheet's trailing commas, are none.)
+                raise ValueError(
+                    f"waypoints file {str(path)!r}, row {row_number}: {len(row)} cells, but "
+                    f"the header names {len(columns)} columns (got {row})."
+                )
             points.append(
                 (
                     _number(row, ix, "x", path, row_number),
@@ -210,6 +222,8 @@ def _read_rows(path: Path) -> list[tuple[float, float]]:
 def _number(row: list[str], index: int, key: str, path: Path, row_number: int) -> float:
     text = row[index].strip() if index < len(row) else ""
     try:
+        if "_" in text:  # Python's float takes 1_0 as 10; no CSV reader does
+            raise ValueError(text)
         value = float(text)
     except ValueError:
         raise ValueError(

@@ -561,6 +561,26 @@ def test_a_name_must_not_lead_out_of_its_folder(override: dict[str, str]) -> Non
     )
 
 
+@pytest.mark.parametrize(
+    ("name", "match"),
+    [
+        ("a\nb", r"^name: must be printable \(no control characters\), but got 'a\\nb'$"),
+        ("run\x1b[31m", r"^name: must be printable .*, but got 'run\\x1b\[31m'$"),
+        (" paper", r"^name: must not start or end with white space, but got ' paper'$"),
+        ("paper\t", r"^name: must be printable"),
+    ],
+)
+def test_a_name_must_be_printable_and_trimmed(name: str, match: str) -> None:
+    """A name is a folder's in ``runs/``: a newline or an escape in it garbles listings,
+    and ``' paper'`` is a folder told apart from ``paper`` by nobody."""
+    config_error(apply_overrides(paper(), {"name": name}), match)
+
+
+def test_inner_spaces_and_letters_beyond_ascii_make_a_plain_name() -> None:
+    config = config_from_dict(apply_overrides(paper(), {"name": "Bahn für Fig 7"}))
+    assert config.name == "Bahn für Fig 7"
+
+
 def test_a_path_name_must_be_plain_too() -> None:
     """A path's name names tuning's ``best_<path>.yaml``."""
     config_error(apply_overrides(paper(), {"path.name": "a/b"}), r"^path\.name: must be a plain")

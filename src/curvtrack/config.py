@@ -403,6 +403,11 @@ def plain_name_problem(name: str) -> str | None:
         return "must not be empty"
     if name in (".", "..") or any(c in name for c in "/\\\0"):
         return f"must be a plain name (no '/', no '\\', not '.' or '..'), but got {name!r}"
+    if any(not c.isprintable() for c in name):
+        # A newline or an escape in a folder's name garbles every listing that shows it.
+        return f"must be printable (no control characters), but got {name!r}"
+    if name != name.strip():
+        return f"must not start or end with white space, but got {name!r}"
     return None
 
 

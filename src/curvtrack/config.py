@@ -85,6 +85,7 @@ __all__ = [
     "check_reach",
     "config_from_dict",
     "config_text",
+    "dotted_key_problem",
     "load_path_config",
     "load_track_config",
     "packaged_config",
@@ -736,10 +737,18 @@ def _from_validation_error(
 def _split_key(dotted: str, where: str) -> list[str]:
     """``dotted``'s parts; ``where`` names it in the error (``--set key``, or the key of a
     study's parameter)."""
-    parts = dotted.split(".")
-    if not dotted or any(not p.strip() or p != p.strip() for p in parts):
-        raise ConfigError(where, "malformed key: expected dotted.key with non-empty parts")
-    return parts
+    problem = dotted_key_problem(dotted)
+    if problem is not None:
+        raise ConfigError(where, problem)
+    return dotted.split(".")
+
+
+def dotted_key_problem(dotted: str) -> str | None:
+    """Why ``dotted`` is not a ``dotted.key`` (of ``--set``, of a study's parameter), or
+    None."""
+    if not dotted or any(not p.strip() or p != p.strip() for p in dotted.split(".")):
+        return "malformed key: expected dotted.key with non-empty parts"
+    return None
 
 
 def parse_overrides(overrides: Sequence[str]) -> dict[str, object]:

@@ -211,9 +211,13 @@ def round_significant(values: np.ndarray) -> list[float]:
 
 def parse_parameter(name: str, spec: Any) -> Parameter:
     """A parameter from its study-file form: a list, or a mapping with ``low`` and ``high``."""
+    # Here, not at the top: the store imports this module, and needs no config (pydantic).
+    from curvtrack.config import dotted_key_problem
+
     where = f"parameters.{name}"
-    if not name or any(not part.strip() or part != part.strip() for part in name.split(".")):
-        raise StudyError(f"{where}: malformed key: expected dotted.key with non-empty parts")
+    problem = dotted_key_problem(name)
+    if problem is not None:
+        raise StudyError(f"{where}: {problem}")
     if isinstance(spec, list):
         for v in spec:
             if not isinstance(v, int | float | str | bool) or (

@@ -284,7 +284,8 @@ def test_a_repeated_setting_is_not_run_twice(
 
 
 def test_two_workers_share_one_journal(write_study: Callable[..., Path], tmp_path: Path) -> None:
-    """Real processes, one journal file: exactly the trials asked for, none lost."""
+    """Real processes, one journal file: exactly the trials asked for, none lost, and a
+    clean exit."""
     study = tuned(write_study, "tune: {{sampler: {{type: tpe, seed: 4}}, trials: 30, batch: 3}}\n")
     out = tmp_path / "o"
     journal = tmp_path / "shared.journal"
@@ -297,12 +298,14 @@ def test_two_workers_share_one_journal(write_study: Callable[..., Path], tmp_pat
         "2",
         "--storage",
         str(journal),
-        "--no-plot",
     ]
     proc = subprocess.run(
         [sys.executable, "-m", "curvtrack", *args], capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 0, proc.stderr
+    # Nothing on stderr: the pool's semaphores were once reported leaked at exit (seen
+    # most when the figures are drawn after the pool is left).
+    assert proc.stderr == ""
     assert re.search(r"study t: 30 trials \(30 new\)", proc.stdout)
     outcome = tune(study, out=out, storage=str(journal), trials=2, plot=False)
     numbers = sorted(outcome.per_trial["trial"])

@@ -461,7 +461,12 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
             if share
         ]
         try:
-            return sum(r.get() for r in results)
+            told = sum(r.get() for r in results)
+            # The workers end on their own: leaving the pool stops them at once, and the
+            # semaphores they were given are then reported leaked at exit.
+            pool.close()
+            pool.join()
+            return told
         except KeyboardInterrupt:
             # The workers finish the batch in hand and tell it: leaving the pool at once
             # would stop them with those trials left running in the storage.

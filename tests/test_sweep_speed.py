@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import itertools
 import json
 import math
@@ -17,7 +18,7 @@ import pytest
 from curvtrack.config import ConfigError, config_from_dict, config_text, packaged_config
 from curvtrack.sweep import engine as engine_module
 from curvtrack.sweep import load_study, run, run_study
-from curvtrack.sweep.store import ResultsStore, table_frame
+from curvtrack.sweep.store import ResultsStore, atomic_write, table_frame
 from curvtrack.sweep.study import Expansion, Study, run_id_of, study_from_dict
 from curvtrack.sweep.worker import run_batch, run_one
 
@@ -994,3 +995,48 @@ def test_a_sweep_pauses_the_garbage_collector_and_restores_it(
         assert not gc.isenabled()
     finally:
         gc.enable()
+
+
+# -- atomic writes ---------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("error", "reason"),
+    [
+        (lambda tmp: OSError(errno.ENOSPC, "No space left on device", str(tmp)), "No space left"),
+        # pyarrow's: no strerror, the temporary file named in the text.
+        (lambda tmp: OSError(f"Failed to open local file '{tmp}'. Detail: [errno 28]"), "Failed"),
+    ],
+)
+def test_a_failed_atomic_write_names_the_file_and_leaves_no_temporary_one(
+    tmp_path: Path, error: Callable[[Path], OSError], reason: str
+) -> None:
+    target = tmp_path / "results.csv"
+    target.write_text("old")
+
+    def write(tmp: Path) -> None:
+        tmp.write_text("half")
+        raise error(tmp)
+
+    with pytest.raises(OSError, match=reason) as info:
+        atomic_write(target, write)
+    assert info.value.filename == str(target)
+    assert ".tmp" not in str(info.value)
+    assert target.read_text() == "old"  # readers see the old file, not a torn one
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.csv"]
+
+
+def test_sweep_into_a_folder_whose_table_name_is_taken_names_the_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from curvtrack.cli import main
+
+    study = tmp_path / "s.yaml"
+    study.write_text(
+        f"name: s\nbase: {packaged_config('paper_table1')}\n"
+        "parameters:\n  tracker.position_error_limit: [3, 10]\n"
+    )
+    out = tmp_path / "out"
+    (out / "results.csv").mkdir(parents=True)
+    assert main(["sweep", str(study), "--out", str(out), "--no-plot", "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"curvtrack: error: Is a directory: {out / 'results.csv'}"
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]

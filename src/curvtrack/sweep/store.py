@@ -53,8 +53,16 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """``write`` a temporary file beside ``path``, then rename it into place: readers see
     the old file or the new one, never a torn one."""
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        # The file the user knows of, not the temporary one (pyarrow's errors name it in
+        # their text, and have no ``strerror``).
+        reason = exc.strerror or " ".join(str(exc).replace(str(tmp), str(path)).split())
+        kind = type(exc) if type(exc).__module__ == "builtins" else OSError
+        raise kind(exc.errno, reason, str(path)) from None
 
 
 def atomic_write_text(path: Path, text: str) -> None:

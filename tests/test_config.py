@@ -222,6 +222,16 @@ def test_missing_file(tmp_path: Path) -> None:
         load_track_config(tmp_path)
 
 
+def test_a_dangling_link_names_its_target(tmp_path: Path) -> None:
+    link = tmp_path / "link.yaml"
+    link.symlink_to(tmp_path / "moved" / "paper.yaml")
+    target = re.escape(str(tmp_path / "moved" / "paper.yaml"))
+    with pytest.raises(
+        ConfigError, match=rf"link\.yaml: no such file: a symbolic link to {target}, which does"
+    ):
+        load_track_config(link)
+
+
 def test_exponent_numbers_are_floats(tmp_path: Path) -> None:
     """PyYAML reads ``1e-3`` as a string (YAML 1.1); the config loader as a float."""
     text = (DATA / "paper_table1.yaml").read_text()

@@ -133,7 +133,11 @@ def test_compare_draws_an_overlay(small_study: Path, tmp_path: Path) -> None:
             r"error: .*off_path\.yaml: mechanism: the initial pose lambda0_deg=0\.0, "
             r"mu0_deg=20\.0 puts C at .* mm from the path, more than",
         ),
-        (["sweep", "{tmp}/missing.yaml"], r"missing\.yaml: no such study file"),
+        (["sweep", "{tmp}/missing.yaml"], r"missing\.yaml: no such study file$"),
+        (
+            ["sweep", "{tmp}/dangling.yaml"],
+            r"dangling\.yaml: no such study file: a symbolic link to .*gone\.yaml, which does not",
+        ),
         (["sweep", "{study}", "--workers", "0"], r"--workers: must be at least 1"),
     ],
 )
@@ -150,6 +154,7 @@ def test_bad_sweep_and_compare_arguments(
             main(["sweep", str(small_study), "--out", str(out), "--no-plot", "--workers", "1"]) == 0
         )
         capsys.readouterr()
+    (tmp_path / "dangling.yaml").symlink_to(tmp_path / "gone.yaml")
     (tmp_path / "garbled").mkdir()
     (tmp_path / "garbled" / "results.parquet").write_bytes(b"not a table")
     off_path = yaml.safe_load((CONFIGS / "paper_table1.yaml").read_text())

@@ -88,6 +88,7 @@ __all__ = [
     "dotted_key_problem",
     "load_path_config",
     "load_track_config",
+    "no_such_file",
     "packaged_config",
     "parse_overrides",
     "parse_yaml_text",
@@ -350,12 +351,19 @@ def _load_text(text: str, where: str) -> object:
         raise ConfigError(where, f"malformed YAML: {exc}", origin=where) from None
 
 
+def no_such_file(path: Path, kind: str = "file") -> str:
+    """What to say of a ``path`` that does not exist: a dangling link names its target."""
+    if path.is_symlink():
+        return f"no such {kind}: a symbolic link to {os.readlink(path)}, which does not exist"
+    return f"no such {kind}"
+
+
 def _read_yaml_file(source: str | Path) -> tuple[object, str, Path]:
     """The parsed document of a file, its name for messages, and its directory."""
     path = Path(source)
     where = str(source)
     if not path.exists():
-        raise ConfigError(where, "no such file", origin=where)
+        raise ConfigError(where, no_such_file(path), origin=where)
     if not path.is_file():
         raise ConfigError(where, "not a file", origin=where)
     try:

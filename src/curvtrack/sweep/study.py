@@ -40,6 +40,7 @@ from curvtrack.config import (
     config_text,
     load_path_config,
     load_track_config,
+    no_such_file,
     parse_yaml_text,
     plain_name_problem,
 )
@@ -542,7 +543,7 @@ def load_yaml(source: Path, kind: str = "study file") -> tuple[Any, str]:
     try:
         text = source.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise StudyError(f"{source}: no such {kind}") from None
+        raise StudyError(f"{source}: {no_such_file(source, kind)}") from None
     except UnicodeDecodeError as exc:
         raise StudyError(f"{source}: not UTF-8 text ({exc.reason})") from None
     except OSError as exc:

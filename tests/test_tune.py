@@ -79,6 +79,15 @@ def test_constraints_are_hard_limits() -> None:
         ({"constraints": ["speed <= 5"]}, r"unknown metric 'speed'"),
         ({"constraints": [5]}, r"a constraint is a string"),
         (
+            {"constraints": ["coverage >= 0.99", "steps <= 200", "coverage>=0.990"]},
+            r"^tune\.constraints\[2\]: 'coverage>=0\.990' repeats tune\.constraints\[0\] "
+            r"\('coverage >= 0\.99'\)$",
+        ),
+        (
+            {"objectives": [{"metric": "steps"}, {"metric": "steps", "direction": "maximize"}]},
+            r"^tune\.objectives\[1\]: metric 'steps' is tune\.objectives\[0\]'s already",
+        ),
+        (
             {
                 "objectives": [{"metric": "steps"}, {"metric": "max_position_error"}],
                 "sampler": {"type": "cmaes"},

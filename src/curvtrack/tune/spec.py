@@ -201,8 +201,13 @@ def parse_tune(data: object) -> TuneSpec:
         objectives.append(
             Objective(metric=_check_metric(item.get("metric"), where), direction=direction)
         )
-    if len({o.metric for o in objectives}) != len(objectives):
-        raise StudyError("tune.objectives: a metric is given twice")
+    for k, objective in enumerate(objectives):
+        first = next(j for j, o in enumerate(objectives) if o.metric == objective.metric)
+        if first < k:
+            raise StudyError(
+                f"tune.objectives[{k}]: metric {objective.metric!r} is tune.objectives[{first}]'s "
+                "already; a metric is an objective once"
+            )
 
     raw_constraints = data.get("constraints", [])
     if not isinstance(raw_constraints, list):
@@ -212,6 +217,15 @@ def parse_tune(data: object) -> TuneSpec:
     constraints = tuple(
         parse_constraint(text, f"tune.constraints[{k}]") for k, text in enumerate(raw_constraints)
     )
+    for k, constraint in enumerate(constraints):
+        key = (constraint.metric, constraint.sign, constraint.bound)
+        first = next(j for j, c in enumerate(constraints) if (c.metric, c.sign, c.bound) == key)
+        if first < k:
+            # Optuna would count it twice in a trial's violation, and warn of nothing else.
+            raise StudyError(
+                f"tune.constraints[{k}]: {constraint.text!r} repeats tune.constraints[{first}] "
+                f"({constraints[first].text!r})"
+            )
 
     raw_sampler = data.get("sampler", {"type": "tpe"})
     if isinstance(raw_sampler, str):

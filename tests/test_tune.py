@@ -350,6 +350,25 @@ def test_multi_objective_writes_the_pareto_set(
     assert outcome.chosen in set(pareto["trial"])
 
 
+def test_a_single_objective_tuning_leaves_no_pareto_set_of_an_earlier_one(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    out = tmp_path / "o"
+    two = "tune:\n  objectives: [{{metric: steps}}, {{metric: max_position_error}}]\n  trials: 4\n"
+    tune(tuned(write_study, two, name="two.yaml"), out=out, plot=False)
+    assert (out / "pareto.csv").is_file()
+    one = "tune:\n  objectives: [{{metric: steps}}]\n  trials: 4\n"
+    outcome = tune(
+        tuned(write_study, one, name="one.yaml"),
+        out=out,
+        storage=str(tmp_path / "other.journal"),
+        plot=False,
+    )
+    assert outcome.pareto is None
+    assert not (out / "pareto.csv").exists()
+    assert sorted(p.name for p in out.iterdir() if p.suffix == ".csv") == ["trials.csv"]
+
+
 def test_no_feasible_setting_is_said_plainly(
     write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from curvtrack.config import config_from_dict, run_track
-from curvtrack.sweep.store import atomic_write_text
+from curvtrack.sweep.store import atomic_write, atomic_write_text
 from curvtrack.tune.engine import TuneOutcome, Tuner
 
 if TYPE_CHECKING:
@@ -108,14 +108,9 @@ def write_outputs(outcome: TuneOutcome, tuner: Tuner, *, plot: bool = True) -> l
     out = outcome.out
     written: list[Path] = []
     table = outcome.trials
-    for name in ("trials.parquet", "trials.csv"):
-        tmp = out / f".{name}.tmp"
-        if name.endswith(".csv"):
-            table.to_csv(tmp, index=False)
-        else:
-            table.to_parquet(tmp, index=False)
-        tmp.replace(out / name)
-        written.append(out / name)
+    atomic_write(out / "trials.parquet", lambda tmp: table.to_parquet(tmp, index=False))
+    atomic_write(out / "trials.csv", lambda tmp: table.to_csv(tmp, index=False))
+    written.extend([out / "trials.parquet", out / "trials.csv"])
     for stale in out.glob("best*.yaml"):
         stale.unlink()
     configs = chosen_configs(outcome, tuner)
@@ -128,9 +123,13 @@ def write_outputs(outcome: TuneOutcome, tuner: Tuner, *, plot: bool = True) -> l
         config = {**config, "name": f"{tuner.study.name}_best_{path_name}"}
         atomic_write_text(out / name, header + yaml.safe_dump(config, sort_keys=False))
         written.append(out / name)
-    if outcome.pareto is not None:
-        outcome.pareto.to_csv(out / "pareto.csv", index=False)
+    pareto = outcome.pareto
+    if pareto is not None:
+        atomic_write(out / "pareto.csv", lambda tmp: pareto.to_csv(tmp, index=False))
         written.append(out / "pareto.csv")
+    else:
+        # One objective now: a Pareto set of an earlier tuning here would be taken for this.
+        (out / "pareto.csv").unlink(missing_ok=True)
     summary = {
         "study": tuner.study.name,
         "trials": len(outcome.per_trial),

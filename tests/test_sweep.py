@@ -168,6 +168,9 @@ def test_sampled_design_runs_and_is_reproducible(
             r"unknown key 'sweeep'; valid keys: name, base",
         ),
         ("name: x\n", r"base: a study needs a base track config"),
+        # A YAML key may be a number: the keys were sorted, and numbers and texts do not sort.
+        ("base: {configs}/paper_table1.yaml\n1: x\nfoo: y\n", r"unknown key 1; valid keys: name"),
+        ("base: {configs}/paper_table1.yaml\nfoo: y\n1: x\n", r"unknown key 'foo'; valid keys"),
         ("name: x\nbase: nowhere.yaml\n", r"base: .*nowhere\.yaml"),
         (
             "name: x\nbase: {configs}/paper_table1.yaml\n"

@@ -423,7 +423,11 @@ def test_autotunes_bound_is_the_number_given(max_error: float, text: str) -> Non
             ["autotune", "{configs}/paths/sine.yaml", "--max-error", "5", "--seed", "-1"],
             "--seed: `0 <= seed <= 2**32 - 1` must hold, but got seed=-1",
         ),
-        (["tune", "{configs}/paper_table1.yaml"], "unknown key"),
+        (
+            ["tune", "{configs}/paper_table1.yaml"],
+            "paper_table1.yaml: this is a track config, not a study file: a study names one as "
+            "its `base`",
+        ),
         (
             ["autotune", "{studies}/limits_grid.yaml", "--max-error", "5"],
             "limits_grid.yaml: this is a study file; autotune takes a track config or a path "

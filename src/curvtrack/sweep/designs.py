@@ -15,7 +15,7 @@ import itertools
 import math
 import sys
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, cast
 
@@ -32,6 +32,7 @@ __all__ = [
     "RandomDesign",
     "Range",
     "StudyError",
+    "unknown_keys",
 ]
 
 Value = float | int | str | bool
@@ -39,6 +40,13 @@ Value = float | int | str | bool
 
 class StudyError(ValueError):
     """A study file is invalid; the message is one line naming the key and the value."""
+
+
+def unknown_keys(data: Mapping[Any, Any], valid: Iterable[str]) -> list[Any]:
+    """The keys of ``data`` not in ``valid``, in the file's order (a YAML key may be a
+    number as well as a text, so they are not sorted)."""
+    allowed = set(valid)
+    return [key for key in data if key not in allowed]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -229,7 +237,7 @@ def parse_parameter(name: str, spec: Any) -> Parameter:
         return Categorical(name=name, values=tuple(spec))
     if isinstance(spec, Mapping):
         allowed = {"low", "high", "log", "num", "step", "int"}
-        unknown = sorted(set(spec) - allowed)
+        unknown = unknown_keys(spec, allowed)
         if unknown:
             raise StudyError(
                 f"{where}: unknown key {unknown[0]!r}; valid keys: {', '.join(sorted(allowed))}"
@@ -434,7 +442,7 @@ def parse_design(spec: Any) -> Design:
     }
     if not isinstance(kind, str) or kind not in keys:
         raise StudyError(f"design.type: unknown design {kind!r}; valid types: {', '.join(keys)}")
-    unknown = sorted(set(spec) - keys[kind])
+    unknown = unknown_keys(spec, keys[kind])
     if unknown:
         raise StudyError(
             f"design: unknown key {unknown[0]!r} for type {kind}; "

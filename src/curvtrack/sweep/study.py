@@ -53,6 +53,7 @@ from curvtrack.sweep.designs import (
     Value,
     parse_design,
     parse_parameter,
+    unknown_keys,
 )
 
 __all__ = ["METRICS", "Expansion", "QuickRuns", "RunSpec", "Study", "load_study", "run_id_of"]
@@ -594,7 +595,13 @@ def study_from_dict(
     """A study from its mapping form; relative files resolve against ``source``'s folder."""
     if not isinstance(data, Mapping):
         raise StudyError(f"the study must be a mapping of its keys, but got {data!r}")
-    unknown = sorted(set(data) - set(_TOP_KEYS))
+    unknown = unknown_keys(data, _TOP_KEYS)
+    if "base" not in data and {"mechanism", "tracker"} & set(unknown):
+        raise StudyError(
+            f"{'' if source is None else f'{source}: '}this is a track config, not a study "
+            "file: a study names one as its `base` "
+            "(run a track config with `curvtrack track`, tune it with `curvtrack autotune`)"
+        )
     if unknown:
         raise StudyError(f"unknown key {unknown[0]!r}; valid keys: {', '.join(_TOP_KEYS)}")
     folder = source.parent if source is not None else Path.cwd()

@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from curvtrack.sweep.designs import StudyError
+from curvtrack.sweep.designs import StudyError, unknown_keys
 from curvtrack.sweep.study import METRICS
 
 __all__ = ["Aggregate", "Constraint", "Objective", "SamplerSpec", "TuneSpec", "parse_tune"]
@@ -181,7 +181,7 @@ def parse_tune(data: object) -> TuneSpec:
     if not isinstance(data, Mapping):
         raise StudyError(f"tune: must be a mapping, but got {data!r}")
     keys = ("objectives", "constraints", "sampler", "trials", "aggregate", "batch")
-    unknown = sorted(set(data) - set(keys))
+    unknown = unknown_keys(data, keys)
     if unknown:
         raise StudyError(f"tune: unknown key {unknown[0]!r}; valid keys: {', '.join(keys)}")
 

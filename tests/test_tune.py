@@ -811,3 +811,30 @@ def test_tune_names_a_bad_argument_before_making_its_folder(
     with pytest.raises(error, match=message):
         tune(study, out=tmp_path / "o", plot=False, **kwargs)  # type: ignore[arg-type]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_parameter_of_numbers_and_texts_resumes_over_parts_of_either_type(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """A trial's part holds the one value it drew: a column of texts in one part, of
+    numbers in another, which Arrow would not concatenate (resuming crashed)."""
+    out = tmp_path / "o"
+    drawn: set[object] = set()
+    for seed in range(1, 9):
+        study = write_study(
+            "name: t\nbase: {configs}/paper_table1.yaml\n"
+            "parameters:\n  tracker.position_error_limit: [3, x]\n"
+            f"tune: {{{{trials: 1, sampler: {{{{type: random, seed: {seed}}}}}}}}}\n",
+            f"seed{seed}.yaml",
+        )
+        outcome = tune(study, out=out, plot=False)
+        drawn = set(outcome.trials["tracker.position_error_limit"].astype(str))
+        if drawn == {"3", "x"}:
+            break
+    assert drawn == {"3", "x"}, "no seed drew both values"
+    states = outcome.trials.set_index(outcome.trials["tracker.position_error_limit"].astype(str))
+    assert set(states.loc["x", ["status"]].to_numpy().ravel()) == {"failed"}
+    assert set(states.loc["3", ["status"]].to_numpy().ravel()) == {"ok"}
+    stored = pd.read_parquet(out / "trials.parquet")
+    assert set(stored["tracker.position_error_limit"]) == {"3", "x"}  # one type: texts
+    assert len(stored) == len(pd.read_csv(out / "trials.csv")) == outcome.trials.shape[0]

@@ -201,9 +201,17 @@ class ResultsStore:
             table = pa.concat_tables(tables, promote_options="permissive")
         except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
             # Parts whose columns Arrow cannot unify (a column of numbers in one, of texts
-            # in another): pandas can, as objects.
-            frames = [t.to_pandas() for t in tables]
-            table = pa.Table.from_pandas(pd.concat(frames, ignore_index=True), preserve_index=False)
+            # in another, as a parameter such as ``[3, "x"]`` gives): such a column as one
+            # part would have made it, from all of its values.
+            names = list(dict.fromkeys(name for t in tables for name in t.column_names))
+            joined: dict[str, Any] = {}
+            for name in names:
+                values: list[Any] = []
+                for t in tables:
+                    found = name in t.column_names
+                    values.extend(t[name].to_pylist() if found else [None] * t.num_rows)
+                joined[name] = column_array(values)
+            table = pa.table(joined)
         ids = table["run_id"]
         if pc.count_distinct(ids).as_py() < len(ids):  # rerun rows: the last one wins
             last = ~pd.Index(ids.to_numpy()).duplicated(keep="last")

@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from curvtrack.config import config_from_dict, run_track
-from curvtrack.sweep.store import atomic_write, atomic_write_text
+from curvtrack.sweep.store import atomic_write, atomic_write_text, column_array
 from curvtrack.tune.engine import TuneOutcome, Tuner
 
 if TYPE_CHECKING:
-    pass
+    import pandas as pd
 
 __all__ = ["collect", "summary_text", "write_outputs"]
 
@@ -103,12 +103,33 @@ def _plain(value: Any) -> Any:
     return value.item() if hasattr(value, "item") else value
 
 
+def _write_parquet(frame: pd.DataFrame, file: Path) -> None:
+    """``frame`` as Parquet; a column of values of several types (a parameter such as
+    ``[3, "x"]``) as texts, as the sweep's store keeps it (one column holds one type)."""
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pa.Table.from_pandas(frame, preserve_index=False)
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        columns = {}
+        for name in frame.columns:
+            column = frame[name]
+            try:
+                columns[name] = pa.Array.from_pandas(column)
+            except (pa.ArrowInvalid, pa.ArrowTypeError):
+                columns[name] = column_array([None if pd.isna(v) else v for v in column])
+        table = pa.table(columns)
+    pq.write_table(table, file)
+
+
 def write_outputs(outcome: TuneOutcome, tuner: Tuner, *, plot: bool = True) -> list[Path]:
     """``trials.parquet``/``.csv``, ``best.yaml``, ``pareto.csv``, the figures."""
     out = outcome.out
     written: list[Path] = []
     table = outcome.trials
-    atomic_write(out / "trials.parquet", lambda tmp: table.to_parquet(tmp, index=False))
+    atomic_write(out / "trials.parquet", lambda tmp: _write_parquet(table, tmp))
     atomic_write(out / "trials.csv", lambda tmp: table.to_csv(tmp, index=False))
     written.extend([out / "trials.parquet", out / "trials.csv"])
     for stale in out.glob("best*.yaml"):

@@ -14,6 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 import yaml
 
@@ -358,6 +360,70 @@ def test_a_part_the_store_did_not_write_is_a_one_line_error(
     assert err.startswith(f"curvtrack: error: {bad}: not a part of stored results (")
     assert err.rstrip().endswith("move it away, or run with --fresh")
     assert (out / "results.csv").read_bytes() == before
+
+
+def _damaged(table: pa.Table, damage: str) -> pa.Table:
+    """``table`` (a stored part) damaged as ``damage`` says."""
+    if damage == "no status":
+        return table.drop_columns(["status"])
+    column, value = {
+        "odd status": ("status", pa.array(["weird"] * len(table))),
+        "steps as text": ("steps", pa.array(["many"] * len(table))),
+        "run_id as a number": ("run_id", pa.array(range(len(table)))),
+    }[damage]
+    return table.set_column(table.schema.get_field_index(column), column, value)
+
+
+@pytest.mark.parametrize(
+    ("damage", "problem"),
+    [
+        ("no status", "no column 'status'"),
+        # Its rows counted as done, and never ran again.
+        ("odd status", "status 'weird', not one of ok, failed"),
+        ("steps as text", "column 'steps' holds string, not integers"),
+        ("run_id as a number", "column 'run_id' holds int64, not texts"),
+    ],
+)
+def test_a_part_of_damaged_columns_is_a_one_line_error(
+    small_study: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    damage: str,
+    problem: str,
+) -> None:
+    out = tmp_path / "o"
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot"]) == 0
+    stored = pq.read_table(out / "results.parquet").slice(0, 2)
+    bad = out / "parts" / "part-zzz.parquet"
+    pq.write_table(_damaged(stored.drop_columns(["path"]), damage), bad)
+    capsys.readouterr()
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"curvtrack: error: {bad}: not a part of stored results ({problem}); move it away, "
+        "or run with --fresh\n"
+    )
+
+
+@pytest.mark.parametrize("damage", ["no status", "odd status", "steps as text"])
+def test_a_damaged_results_table_is_not_taken_for_stored_rows(
+    small_study: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], damage: str
+) -> None:
+    """``results.parquet`` is the sweep's own output, rewritten each sweep: damaged, it is
+    not read (a sweep crashed on it), and the runs that only it held run again."""
+    out = tmp_path / "o"
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot"]) == 0
+    before = pd.read_csv(out / "results.csv").drop(columns=["wall_time_s"])
+    table = pq.read_table(out / "results.parquet")
+    pq.write_table(
+        _damaged(table, damage).replace_schema_metadata(table.schema.metadata),
+        out / "results.parquet",
+    )
+    capsys.readouterr()
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot"]) == 0
+    assert "6 computed now, 0 already done" in capsys.readouterr().out
+    after = pd.read_csv(out / "results.csv").drop(columns=["wall_time_s"])
+    pd.testing.assert_frame_equal(after, before)
 
 
 # -- resume in a real process ----------------------------------------------------------------

@@ -10,6 +10,7 @@ last batch is held in memory and kept by the table alone (:meth:`ResultsStore.ho
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import os
@@ -37,6 +38,57 @@ def column_array(values: list[Any]) -> Any:
         return pa.array(values)
     except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
         return pa.array([None if v is None else str(v) for v in values], pa.string())
+
+
+#: The statuses a stored row may have (``pending`` is the table's word for a run not stored).
+STORED_STATUSES = ("ok", "failed")
+
+
+@functools.cache
+def _column_kinds() -> dict[str, str]:
+    """The kind of value (``text``, ``integer``, ``number``) of each column a stored row
+    has whatever the study: the summary's fields, and the store's own."""
+    from curvtrack.results import TrackSummary
+
+    words = {"int": "integer", "float": "number", "str": "text"}
+    kinds = {f.name: words[str(f.type)] for f in dataclasses.fields(TrackSummary)}
+    kinds.update(
+        run_id="text",
+        status="text",
+        error="text",
+        engine="text",
+        config="text",
+        wall_time_s="number",
+        trial="integer",
+    )
+    return kinds
+
+
+def stored_table_problem(schema: Any, status: Any = None) -> str | None:
+    """Why a table of ``schema`` cannot hold stored rows, or None: ``run_id`` or
+    ``status`` missing, a column of a known kind holding values of another, or a
+    ``status`` (the column, when given) that is none of :data:`STORED_STATUSES` (its rows
+    would count as done, and never run again)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    checks = {
+        "text": pa.types.is_string,
+        "integer": pa.types.is_integer,
+        "number": lambda t: pa.types.is_integer(t) or pa.types.is_floating(t),
+    }
+    for name in ("run_id", "status"):
+        if name not in schema.names:
+            return f"no column {name!r}"
+    for field in schema:
+        kind = _column_kinds().get(field.name)
+        if kind is not None and not (pa.types.is_null(field.type) or checks[kind](field.type)):
+            return f"column {field.name!r} holds {field.type}, not {kind}s"
+    if status is not None:
+        unknown = [v for v in pc.unique(status).to_pylist() if v not in STORED_STATUSES]
+        if unknown:
+            return f"status {unknown[0]!r}, not one of {', '.join(STORED_STATUSES)}"
+    return None
 
 
 def _nullable() -> dict[Any, Any]:
@@ -172,23 +224,13 @@ class ResultsStore:
         is built from it without pandas."""
         import pyarrow as pa
         import pyarrow.compute as pc
-        import pyarrow.parquet as pq
 
         wanted = None if columns is None else ["run_id", *(c for c in columns if c != "run_id")]
 
         def read(file: Path) -> pa.Table:
             table = self._written.get(file)
             if table is None:
-                try:
-                    return pq.read_table(file, columns=wanted)
-                except (OSError, pa.ArrowInvalid) as exc:
-                    # Not written by the store (which renames a part in place whole): the
-                    # user decides, as its rows would be lost.
-                    reason = " ".join(str(exc).split())
-                    raise StudyError(
-                        f"{file}: not a part of stored results ({reason}); move it away, or "
-                        "run with --fresh"
-                    ) from None
+                return _read_part(file, wanted)
             return table if wanted is None else table.select(wanted)
 
         # Oldest first: the table's rows, the parts (by time), the rows held.
@@ -236,9 +278,12 @@ class ResultsStore:
                 return None
             stored = json.loads(meta[_STORED_KEY])
             table = pq.read_table(file, columns=stored)
-        except (OSError, pa.ArrowInvalid, ValueError):
+        except (OSError, pa.ArrowInvalid, ValueError, TypeError):
             return None
-        table = table.filter(pc.is_in(table["status"], pa.array(["ok", "failed"])))
+        # Its pending rows are the runs not stored; a table damaged otherwise is not used.
+        if stored_table_problem(table.schema) is not None:
+            return None
+        table = table.filter(pc.is_in(table["status"], pa.array(list(STORED_STATUSES))))
         return table if wanted is None else table.select(wanted)
 
     def done_ids(self) -> set[str]:
@@ -308,6 +353,32 @@ class ResultsStore:
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         atomic_write_text(self.out / "manifest.json", json.dumps(manifest, indent=2, default=str))
+
+
+def _read_part(file: Path, wanted: list[str] | None) -> Any:
+    """A part's rows (``wanted`` columns only, when given); one not written by the store
+    (which renames a part in place whole) is an error: the user decides, as its rows
+    would be lost."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        schema = pq.read_schema(file)
+        problem = stored_table_problem(schema)
+        missing = [c for c in wanted or () if c not in schema.names]
+        if problem is None and missing:
+            problem = f"no column {missing[0]!r}"
+        if problem is None:
+            columns = None if wanted is None else list(dict.fromkeys([*wanted, "status"]))
+            table = pq.read_table(file, columns=columns)
+            problem = stored_table_problem(schema, table["status"])
+    except (OSError, pa.ArrowInvalid) as exc:
+        problem = " ".join(str(exc).split())
+    if problem is not None:
+        raise StudyError(
+            f"{file}: not a part of stored results ({problem}); move it away, or run with --fresh"
+        )
+    return table if wanted is None else table.select(wanted)
 
 
 def _parquet_writer(table: Any, **options: Any) -> Callable[[Path], None]:

@@ -524,6 +524,68 @@ def test_a_storage_that_cannot_be_opened_is_a_one_line_error(
     assert re.search(message, err)
 
 
+@pytest.mark.parametrize(
+    ("record", "problem"),
+    [
+        ('{"op_code": 99}', "AssertionError"),
+        ("[1, 2]", "TypeError"),
+        ('{"op_code": 4, "worker_id": "x"}', "KeyError: 'study_id'"),
+    ],
+)
+def test_a_journal_record_optuna_cannot_replay_is_a_one_line_error(
+    record: str,
+    problem: str,
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Records that are JSON but no journal operation: Optuna failed on them with a
+    traceback (an assertion, an index of a list, a missing key)."""
+    study = tuned(write_study, "tune: {{trials: 2}}\n")
+    args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
+    assert main(args) == 0
+    journal = tmp_path / "o" / "optuna.journal"
+    lines = journal.read_text().splitlines(keepends=True)
+    journal.write_text("".join([*lines[:2], record + "\n", *lines[2:]]))
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith(
+        f"curvtrack: error: --storage: cannot open {str(journal)!r} as an Optuna storage: "
+        "a record it cannot replay ("
+    )
+    assert problem in err
+
+
+def test_a_journal_cut_off_in_its_last_record_is_refused_before_it_is_written_to(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A process stopped mid-write: Optuna wrote its next record onto the cut-off one, and
+    the journal was unreadable from then on. Refused untouched, it resumes once the cut-off
+    record is deleted, with every trial before it."""
+    study = tuned(write_study, "tune: {{trials: 3, batch: 1}}\n")
+    args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
+    assert main(args) == 0
+    journal = tmp_path / "o" / "optuna.journal"
+    whole = journal.read_bytes()
+    journal.write_bytes(whole[:-40])
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"curvtrack: error: --storage: the last record of {str(journal)!r} is cut off (a "
+        "process stopped while writing it); when no process is tuning with it, delete what "
+        "follows its last line break, and the trials before it are kept\n"
+    )
+    assert journal.read_bytes() == whole[:-40]  # not written to
+    cut = whole[:-40]
+    journal.write_bytes(cut[: cut.rindex(b"\n") + 1])
+    assert main([*args, "--trials", "1"]) == 0
+    trials = pd.read_csv(tmp_path / "o" / "trials.csv")
+    assert trials["trial"].nunique() >= 3
+
+
 @pytest.mark.parametrize(("storage", "what"), [("", "no name"), ("{tmp}", "a folder")])
 def test_a_storage_that_is_no_file_name_is_refused(
     write_study: Callable[..., Path],

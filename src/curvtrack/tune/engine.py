@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 import math
-import os  # noqa: F401
+import os
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -77,7 +77,29 @@ def open_storage(storage: str | None, out: Path) -> Any:
             f"--storage: must be a journal file or a database URL, but got {storage!r} ({what})"
         )
     path.parent.mkdir(parents=True, exist_ok=True)
+    _check_journal_end(path)
     return JournalStorage(JournalFileBackend(str(path)))
+
+
+def _check_journal_end(path: Path) -> None:
+    """A journal whose last record was cut off (its process stopped while writing it) is
+    an error: Optuna reads the records before it, but writes the next one onto its end,
+    and the journal is then unreadable for good."""
+    try:
+        with path.open("rb") as handle:
+            size = handle.seek(0, os.SEEK_END)
+            if size == 0:
+                return
+            handle.seek(size - 1)
+            ends_whole = handle.read(1) == b"\n"
+    except FileNotFoundError:
+        return
+    if not ends_whole:
+        raise StudyError(
+            f"--storage: the last record of {str(path)!r} is cut off (a process stopped while "
+            "writing it); when no process is tuning with it, delete what follows its last "
+            "line break, and the trials before it are kept"
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -243,10 +265,21 @@ class Tuner:
             )
         except StudyError:
             raise  # the storage's own check, said already
-        except (ImportError, ValueError, SQLAlchemyError) as exc:
-            # A URL of an unknown database, an unreachable one, a file that is no journal.
+        except (
+            ImportError,
+            ValueError,
+            SQLAlchemyError,
+            AssertionError,
+            KeyError,
+            TypeError,
+        ) as exc:
+            # A URL of an unknown database, an unreachable one, a file that is no journal,
+            # a journal's record that Optuna cannot replay (an unknown operation, a record
+            # that is no mapping or lacks a key: Optuna asserts, or indexes it as it is).
             where = self.storage_arg or str(self.out / JOURNAL_FILE)
             message = " ".join(str(exc).split("\n")[0].split())
+            if not isinstance(exc, (ImportError, ValueError, SQLAlchemyError)):
+                message = f"a record it cannot replay ({type(exc).__name__}: {message})"
             raise StudyError(
                 f"--storage: cannot open {where!r} as an Optuna storage: {message}"
             ) from None

@@ -418,6 +418,33 @@ def test_non_finite_numbers_from_yaml(tmp_path: Path, text: str) -> None:
         load_track_config(file, [f"mechanism.l1={text}"])
 
 
+@pytest.mark.parametrize(
+    ("key", "top", "over", "unit"),
+    [
+        ("position_error_limit", 1e9, 1e308, "mm"),  # its overshoot overflowed to -inf
+        ("step_rule_lookahead", 1e9, 2e9, "mm"),
+        ("boundary_margin", 1e9, 2e9, "mm"),
+        ("tangential_error_limit_deg", 180.0, 400.0, "degrees"),
+        ("increment_large_deg", 180.0, 1000.0, "degrees"),
+        ("increment_small_deg", 180.0, 180.5, "degrees"),
+    ],
+)
+def test_lengths_and_angles_of_the_tracker_have_an_upper_bound(
+    key: str, top: float, over: float, unit: str
+) -> None:
+    data = paper()
+    if key == "increment_small_deg":
+        data = apply_overrides(data, {"tracker.increment_large_deg": 180.0})
+    bound = "1e9" if top == 1e9 else "180"
+    message = config_error(
+        apply_overrides(data, {f"tracker.{key}": over}),
+        rf"^tracker\.{key}: `{key} <= {bound}` must hold \({unit}\), but got {key}=",
+    )
+    assert message.endswith(repr(over))
+    config = config_from_dict(apply_overrides(data, {f"tracker.{key}": top}))
+    assert getattr(config.tracker, key) == top  # the bound itself is a setting
+
+
 def test_other_tracker_ranges() -> None:
     config_error(
         apply_overrides(paper(), {"tracker.max_steps": 0}),

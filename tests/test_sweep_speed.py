@@ -318,7 +318,8 @@ def test_valid_settings_is_tracker_settings_check_by_check() -> None:
     from curvtrack.settings import TrackerSettings, valid_settings
 
     rng = random.Random(11)
-    floats = [-1.0, 0.0, 1e-9, 0.5, 2.0, 7.5, math.inf, math.nan]
+    # On both sides of the upper bounds too: 180 degrees, 1e9 mm.
+    floats = [-1.0, 0.0, 1e-9, 0.5, 2.0, 7.5, 180.0, 180.5, 1e9, 1.5e9, math.inf, math.nan]
     defaults = TrackerSettings()
     rows = []
     for _ in range(3000):
@@ -671,20 +672,21 @@ def test_a_parameter_of_integers_past_64_bits_is_stored_as_text(
     tmp_path: Path, write_study: Callable[..., Path]
 ) -> None:
     """``max_steps`` past 64 bits fails its check (it ran as 0 steps, "ok", in the fast
-    engine), and an integer past 64 bits as a limit runs (it is a float to the tracker):
-    the column holds their texts, where writing the table raised OverflowError."""
+    engine), and an integer past 64 bits as a limit without an upper bound runs (it is a
+    float to the tracker): the column holds their texts, where writing the table raised
+    OverflowError."""
     path = write_study(
         """
         name: big
         base: {configs}/paper_table1.yaml
         design: {{type: list, runs: [
-          {{tracker.max_steps: 99999999999999999999, tracker.position_error_limit: 10}},
-          {{tracker.max_steps: 5000, tracker.position_error_limit: 99999999999999999999}}]}}
+          {{tracker.max_steps: 99999999999999999999, tracker.speed_ratio_limit: 25}},
+          {{tracker.max_steps: 5000, tracker.speed_ratio_limit: 99999999999999999999}}]}}
         """,
     )
     table = run_study(load_study(path), workers=1, out=tmp_path / "out", progress=False).table
     assert table["tracker.max_steps"].tolist() == ["99999999999999999999", "5000"]
-    assert table["tracker.position_error_limit"].tolist() == ["10", "99999999999999999999"]
+    assert table["tracker.speed_ratio_limit"].tolist() == ["25", "99999999999999999999"]
     assert table["status"].tolist() == ["failed", "ok"]
     assert "`1 <= max_steps <= 1000000000` must hold" in table["error"].iloc[0]
     assert table["steps"].iloc[1] > 100

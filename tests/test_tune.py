@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from curvtrack.cli import main
-from curvtrack.sweep.designs import StudyError
+from curvtrack.sweep.designs import Range, StudyError
 from curvtrack.sweep.study import load_study
 from curvtrack.tune import engine as engine_module
 from curvtrack.tune import tune
@@ -404,6 +404,24 @@ def test_autotunes_bound_is_the_number_given(max_error: float, text: str) -> Non
     study = autotune_study(CONFIGS / "paths" / "sine.yaml", max_error=max_error)
     assert study.tune is not None
     assert study.tune["constraints"][0] == f"max_position_error <= {text}"
+
+
+@pytest.mark.parametrize("max_error", [10.0, 7e8, 1e9])
+def test_autotunes_ranges_hold_valid_settings_only(max_error: float) -> None:
+    """The position error limit's range is scaled by --max-error, up to the settings' own
+    bound (1e9 mm): a trial at its high end would otherwise fail as an invalid setting."""
+    from curvtrack.settings import TrackerSettings
+    from curvtrack.tune.autotune import autotune_study
+
+    study = autotune_study(CONFIGS / "paths" / "sine.yaml", max_error=max_error)
+    for parameter in study.parameters:
+        assert isinstance(parameter, Range)
+        key = parameter.name.removeprefix("tracker.")
+        for value in (parameter.low, parameter.high):
+            TrackerSettings(**{key: value, "increment_large_deg": 180.0})
+    limit = next(p for p in study.parameters if p.name == "tracker.position_error_limit")
+    assert isinstance(limit, Range)
+    assert limit.high == min(1.5 * max_error, 1e9)
 
 
 @pytest.mark.parametrize(

@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
-from curvtrack._numbers import is_whole_number, require_numbers
+from curvtrack._numbers import MAX_LENGTH, is_whole_number, require_numbers
 
 if TYPE_CHECKING:
     import numpy as np
@@ -103,6 +103,11 @@ class TrackerSettings:
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"`{key} >= 0` must hold, but got {key}={value!r}.")
+        for key, (upper, unit) in _UPPER.items():
+            value = getattr(self, key)
+            if value > upper:
+                bound = f"{upper:g}".replace("e+0", "e")  # 1e9, not 1e+09
+                raise ValueError(f"`{key} <= {bound}` must hold ({unit}), but got {key}={value!r}.")
         steps = self.max_steps
         if not is_whole_number(steps):
             raise TypeError(f"`max_steps` must be a whole number, but got max_steps={steps!r}.")
@@ -146,6 +151,17 @@ _POSITIVE = (
     "theta_gain",
 )
 _NON_NEGATIVE = ("step_rule_lookahead", "boundary_margin")
+#: Upper bounds, and their units. Lengths: the scale every length of a config keeps to
+#: (a limit of 1e308 mm overflowed the overshoot to -inf). Angles: a tangential error is
+#: at most 180 degrees, and a larger increment of a joint turns it past where it was.
+_UPPER = {
+    "position_error_limit": (MAX_LENGTH, "mm"),
+    "step_rule_lookahead": (MAX_LENGTH, "mm"),
+    "boundary_margin": (MAX_LENGTH, "mm"),
+    "tangential_error_limit_deg": (180.0, "degrees"),
+    "increment_large_deg": (180.0, "degrees"),
+    "increment_small_deg": (180.0, "degrees"),
+}
 
 
 def valid_settings(columns: Mapping[str, Sequence[Any]]) -> np.ndarray:
@@ -167,6 +183,8 @@ def valid_settings(columns: Mapping[str, Sequence[Any]]) -> np.ndarray:
         for key in _NON_NEGATIVE:
             values = column(key)
             ok &= np.isfinite(values) & (values >= 0)
+        for key, (upper, _) in _UPPER.items():
+            ok &= column(key) <= upper
         steps = column("max_steps")
         ok &= (steps >= 1) & (steps <= MAX_STEPS)
         ok &= column("increment_small_deg") <= column("increment_large_deg")

@@ -56,7 +56,9 @@ def autotune_study(
     for key, spec in AUTOTUNE_RANGES.items():
         spec = dict(spec)
         if spec.pop("scale_by_max_error", False):
-            spec = {**spec, "low": spec["low"] * max_error, "high": spec["high"] * max_error}
+            # Within the settings' scale of lengths (the high end of a huge --max-error).
+            high = min(spec["high"] * max_error, MAX_LENGTH)
+            spec = {**spec, "low": spec["low"] * max_error, "high": high}
         parameters[key] = spec
     if isinstance(data, dict) and {"base", "parameters"} & set(data):
         raise StudyError(

@@ -118,18 +118,40 @@ def test_track_set_override_acts_as_the_setting(tmp_path: Path) -> None:
     assert resolved["tracker"]["position_error_limit"] == 3.0
 
 
-def test_summary_json_is_json_when_a_figure_is_not_finite(tmp_path: Path) -> None:
-    """A position limit near the floats' largest makes the overshoot -inf, which
-    ``summary.json`` held as ``-Infinity``: not JSON. It is ``null`` there; the other
-    figures are the run's."""
-    out = tmp_path / "huge"
-    argv = ["track", str(TABLE1), "--set", "tracker.position_error_limit=1.7e308"]
-    assert main([*argv, "--out", str(out), "--no-plot"]) == 0
-    text = (out / "summary.json").read_text(encoding="utf-8")
+def test_summary_json_is_json_when_a_figure_is_not_finite(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A figure that is not finite (a limit near the floats' largest once made the
+    overshoot -inf) is ``null`` in ``summary.json``, not ``-Infinity``, which is not JSON;
+    the other figures are the run's."""
+    import dataclasses
+
+    from curvtrack.reproduce import write_run
+    from curvtrack.results import TrackResult
+
+    result = run_track(load_track_config(TABLE1))
+    figures = dataclasses.replace(result.summary, overshoot_pct=-math.inf)
+    monkeypatch.setattr(TrackResult, "summary", property(lambda self: figures))
+    write_run(result, tmp_path, plot=False)
+    text = (tmp_path / "summary.json").read_text(encoding="utf-8")
     summary = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in JSON"))
     assert summary["overshoot_pct"] is None
-    assert summary["steps"] > 0
-    assert math.isfinite(summary["max_position_error"])
+    assert summary["steps"] == 114
+    assert summary["max_position_error"] == figures.max_position_error
+
+
+def test_the_largest_position_limit_has_a_finite_overshoot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """At 1e9 mm (the bound of every length) no correction is made, and the overshoot is
+    close to -100 %; 1.7e308 mm, which overflowed it to -inf, is refused."""
+    out = tmp_path / "huge"
+    argv = ["track", str(TABLE1), "--out", str(out), "--no-plot"]
+    assert main([*argv, "--set", "tracker.position_error_limit=1e9"]) == 0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert -100.0 < summary["overshoot_pct"] < -99.9
+    assert main([*argv, "--set", "tracker.position_error_limit=1.7e308"]) == 2
+    assert "`position_error_limit <= 1e9` must hold (mm)" in capsys.readouterr().err
 
 
 def test_track_several_overrides(tmp_path: Path) -> None:

@@ -32,6 +32,7 @@ from curvtrack.config import (
     path_config_from_dict,
     run_track,
 )
+from curvtrack.mechanisms import RRArm
 from curvtrack.settings import ApproachTangent, Driving, TrackerSettings
 
 REPO = Path(__file__).resolve().parents[1]
@@ -443,6 +444,23 @@ def test_lengths_and_angles_of_the_tracker_have_an_upper_bound(
     assert message.endswith(repr(over))
     config = config_from_dict(apply_overrides(data, {f"tracker.{key}": top}))
     assert getattr(config.tracker, key) == top  # the bound itself is a setting
+
+
+def test_the_initial_pose_is_reduced_to_within_a_turn() -> None:
+    """At 1e308 degrees lambda0 + mu0 lost mu0 to rounding, and C was put at the wrong
+    distance from the base. A pose a turn away is the same pose, exactly."""
+    base = build_run(config_from_dict(paper()))
+    turned = build_run(
+        config_from_dict(apply_overrides(paper(), {"mechanism.lambda0_deg": -370.0}))
+    )
+    assert turned.lam0 == base.lam0 == math.radians(-10.0)
+    far = apply_overrides(paper(), {"mechanism.lambda0_deg": 1e308})
+    lam = math.radians(math.fmod(1e308, 360.0))
+    with pytest.raises(ConfigError) as info:
+        build_run(config_from_dict(far))
+    x, y = RRArm(l1=500.0, l2=500.0).position(lam, math.radians(20.0))
+    assert f"puts C at ({x:.3f}, {y:.3f}) mm" in str(info.value)
+    assert math.hypot(x, y) == pytest.approx(1000.0 * math.cos(math.radians(10.0)))
 
 
 def test_other_tracker_ranges() -> None:

@@ -273,6 +273,9 @@ def test_a_circle_start_past_a_turn_is_the_start_within_one() -> None:
         ({"sweep_deg": math.nan}, r"`sweep_deg` must be finite, but got sweep_deg=nan\."),
         ({"start_deg": math.nan}, r"`start_deg` must be finite, but got start_deg=nan\."),
         ({"center": (0.0, math.inf)}, r"`center` must be finite, but got center=\(0\.0, inf\)\."),
+        # An arc of 2e-14 mm was tracked for 0 steps, "0.00 % of 0.0 mm".
+        ({"sweep_deg": 1e-12}, r"^`0\.001 <= arc length <= 1e9` must hold \(mm\), but got arc"),
+        ({"radius": 1e9, "sweep_deg": 90.0}, r"^`0\.001 <= arc length <= 1e9` must hold"),
     ],
 )
 def test_circle_validation(kwargs: dict, match: str) -> None:
@@ -693,6 +696,22 @@ def test_a_repeated_global_search_gives_what_a_fresh_path_gives(
 def test_a_polynomial_path_checks_its_numbers(args: tuple, error: type, message: str) -> None:
     with pytest.raises(error, match=message):
         PolynomialPath(*args)
+
+
+def test_waypoints_shorter_than_a_micrometre_are_refused() -> None:
+    with pytest.raises(ValueError, match=r"^`chord length >= 0\.001` must hold \(mm, the steps"):
+        WaypointsPath([(700.0, 0.0), (700.0000001, 0.0)])
+    assert WaypointsPath([(0.0, 0.0), (0.001, 0.0)]).length == pytest.approx(0.001)
+
+
+def test_a_polynomial_has_at_most_sixteen_coefficients() -> None:
+    """Thousands of coefficients made each step slow (a run of 5,000 took 16 s)."""
+    PolynomialPath([0.0] * 16, 0.0, 100.0)
+    with pytest.raises(
+        ValueError,
+        match=r"^`len\(coefficients\) <= 16` must hold \(degree 15 at most\), but got 17",
+    ):
+        PolynomialPath([0.0] * 17, 0.0, 100.0)
 
 
 @pytest.mark.parametrize(

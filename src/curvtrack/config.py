@@ -1002,7 +1002,10 @@ def _placement(config: TrackConfig) -> _Placement:
     else:
         assert mc.lambda0_deg is not None
         assert mc.mu0_deg is not None
-        lam0, mu0 = math.radians(mc.lambda0_deg), math.radians(mc.mu0_deg)
+        # Reduced to within a turn exactly (``fmod`` does not round), as a circle's start
+        # is: at 1e308 degrees the sum of the two angles lost mu0 to rounding.
+        lam0 = math.radians(math.fmod(mc.lambda0_deg, 360.0))
+        mu0 = math.radians(math.fmod(mc.mu0_deg, 360.0))
         pose_key = "mechanism"
         pose = f"the initial pose lambda0_deg={mc.lambda0_deg!r}, mu0_deg={mc.mu0_deg!r}"
     return _Placement(

@@ -110,9 +110,9 @@ def write_run(
     """Write one run's files in ``out_dir`` (created) and return their paths.
 
     ``steps.csv`` (the per-step table), ``summary.json`` (the summary's keys; a figure
-    that is not a finite number, as the overshoot of a limit near the floats' largest, is
-    ``null``: JSON has no infinity), ``config.yaml`` (``config``, the resolved config, when
-    given) and, with ``plot``, ``fig_path.png`` and ``fig_joints_error.png``.
+    that is not a finite number would be ``null``: JSON has no infinity), ``config.yaml``
+    (``config``, the resolved config, when given) and, with ``plot``, ``fig_path.png`` and
+    ``fig_joints_error.png``.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []

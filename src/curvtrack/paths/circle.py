@@ -40,6 +40,8 @@ class CirclePath(DesiredPath):
             raise ValueError(f"`sweep_deg != 0` must hold, but got sweep_deg={sweep_deg!r}.")
         if abs(sweep_deg) > 360.0:
             raise ValueError(f"`|sweep_deg| <= 360` must hold, but got sweep_deg={sweep_deg!r}.")
+        # An arc too short to track (a sweep of 1e-12 degrees) is refused as a line is.
+        require_length("arc length", float(radius) * math.radians(abs(float(sweep_deg))))
         self.center = (cx, cy)
         self.radius = float(radius)
         # Reduced exactly (``fmod`` has no rounding), so that a start of 1e20 degrees is an

@@ -9,6 +9,9 @@ from curvtrack._numbers import require_length, require_numbers
 from curvtrack.paths._checks import require_finite
 from curvtrack.paths.base import DesiredPath
 
+#: The most coefficients a polynomial path may have (degree 15).
+MAX_COEFFICIENTS = 16
+
 
 class PolynomialPath(DesiredPath):
     """An explicit polynomial ``y(x)``, the paper's kind of desired path.
@@ -29,6 +32,13 @@ class PolynomialPath(DesiredPath):
             raise TypeError(f"`coefficients` must be a list of numbers, but got {coefficients!r}.")
         if len(coefficients) == 0:
             raise ValueError("`coefficients` must hold at least one value, but got [].")
+        if len(coefficients) > MAX_COEFFICIENTS:
+            # Each step evaluates the polynomial several times: thousands of coefficients
+            # made a run take minutes, and past degree 15 a polynomial in mm is rounding.
+            raise ValueError(
+                f"`len(coefficients) <= {MAX_COEFFICIENTS}` must hold (degree 15 at most), but "
+                f"got {len(coefficients)} coefficients."
+            )
         coefficient = {f"coefficients[{i}]": c for i, c in enumerate(coefficients)}
         require_numbers(**coefficient, x_start=x_start, x_end=x_end)
         self.coefficients = tuple(float(c) for c in coefficients)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from curvtrack._numbers import MIN_LENGTH
 from curvtrack.paths._checks import as_point
 from curvtrack.paths.base import DesiredPath
 
@@ -41,6 +42,11 @@ class WaypointsPath(DesiredPath):
         self.points = tuple(pts)
         chords = [math.dist(p, q) for p, q in itertools.pairwise(pts)]
         knots = list(itertools.accumulate(chords, initial=0.0))
+        if not knots[-1] >= MIN_LENGTH:  # as a line shorter than 0.001 mm is refused
+            raise ValueError(
+                "`chord length >= 0.001` must hold (mm, the steps between the points summed), "
+                f"but got chord length={knots[-1]!r}."
+            )
         closed = len(pts) > 2 and pts[0] == pts[-1]
         if len(pts) == 2:
             (x0, y0), (x1, y1) = pts

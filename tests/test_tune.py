@@ -918,3 +918,20 @@ def test_a_parameter_of_numbers_and_texts_resumes_over_parts_of_either_type(
     stored = pd.read_parquet(out / "trials.parquet")
     assert set(stored["tracker.position_error_limit"]) == {"3", "x"}  # one type: texts
     assert len(stored) == len(pd.read_csv(out / "trials.csv")) == outcome.trials.shape[0]
+
+
+def test_a_tuned_range_whose_step_outspans_it_is_refused(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Optuna shrank ``[1, 5]`` with step 10 to ``[1, 1]`` and tuned one value, warning only."""
+    study = write_study(
+        "name: t\nbase: {configs}/paper_table1.yaml\nparameters:\n"
+        "  tracker.position_error_limit: {{low: 1, high: 5, step: 10}}\n"
+        "  tracker.theta_gain: {{low: 0.2, high: 0.8}}\ntune: {{trials: 2}}\n"
+    )
+    assert main(["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]) == 2
+    assert capsys.readouterr().err == (
+        "curvtrack: error: parameters.tracker.position_error_limit: `step <= high - low` must "
+        "hold to tune a range, but got (low=1.0, high=5.0, step=10.0)\n"
+    )
+    assert not (tmp_path / "o").exists()

@@ -51,6 +51,12 @@ def distributions_of(parameters: Sequence[Parameter]) -> dict[str, Any]:
         if isinstance(p, Categorical):
             dists[p.name] = od.CategoricalDistribution(list(p.values))
         elif isinstance(p, Range):
+            if p.step is not None and p.step > p.high - p.low and p.high > p.low:
+                # Optuna would shrink the range to its low end, with a warning: one value.
+                raise StudyError(
+                    f"parameters.{p.name}: `step <= high - low` must hold to tune a range, "
+                    f"but got (low={p.low}, high={p.high}, step={p.step})"
+                )
             if p.num is not None:
                 # A grid range: its points are the choices.
                 dists[p.name] = od.CategoricalDistribution(p.grid())

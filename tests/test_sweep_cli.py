@@ -116,6 +116,10 @@ def test_compare_draws_an_overlay(small_study: Path, tmp_path: Path) -> None:
         (["compare", "{out}@zzzz", "{table1}"], r"no run with an id starting 'zzzz'"),
         (["compare", "{tmp}@abc", "{table1}"], r"no study results at"),
         (
+            ["compare", "{table1}", "{out}"],
+            r"error: .*out: a study's results, not a run; name one of its runs as .*out@RUN_ID",
+        ),
+        (
             ["compare", "{tmp}/garbled@abc", "{table1}"],
             r"garbled@abc: cannot read study results from .*garbled/results\.parquet: .*Parquet",
         ),

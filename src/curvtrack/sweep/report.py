@@ -150,6 +150,11 @@ def resolve_ref(text: str) -> RunRef:
         return RunRef(label=f"{results.parent.name}@{full_id[:8]}", config=row_config, source=text)
     path = Path(text)
     if path.is_dir():
+        if not (path / "config.yaml").exists() and (path / "results.parquet").exists():
+            raise StudyError(
+                f"{text}: a study's results, not a run; name one of its runs as "
+                f"{text}@RUN_ID (the first characters of a run_id of its results.csv)"
+            )
         path = path / "config.yaml"
     try:
         config = load_track_config(path)

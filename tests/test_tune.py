@@ -454,8 +454,13 @@ def test_autotunes_ranges_hold_valid_settings_only(max_error: float) -> None:
         # Every trial would fail on a path out of the arm's reach: said before any trial.
         (
             ["autotune", "{tmp}/far.yaml", "--max-error", "5", "--out", "{tmp}/o"],
-            "paths.far: path: the path starts at (3100, 3000) mm, 4313.93 mm from the base, "
+            "far.yaml: the path starts at (3100, 3000) mm, 4313.93 mm from the base, "
             "outside the arm's reach [0, 1000] mm from the base",
+        ),
+        # In the terms of the file given, not of the study made of it (paths[0]: ...).
+        (
+            ["autotune", "{tmp}/bad_radius.yaml", "--max-error", "5", "--out", "{tmp}/o"],
+            "bad_radius.yaml: radius: `radius > 0` must hold, but got radius=-1.0",
         ),
     ],
 )
@@ -464,6 +469,10 @@ def test_bad_tune_commands_exit_2(
 ) -> None:
     (tmp_path / "far.yaml").write_text(
         "type: circle\nname: far\ncenter: [3000.0, 3000.0]\nradius: 100.0\n"
+        "start_deg: 0.0\nsweep_deg: 90.0\n"
+    )
+    (tmp_path / "bad_radius.yaml").write_text(
+        "type: circle\nname: bad\ncenter: [300.0, 300.0]\nradius: -1.0\n"
         "start_deg: 0.0\nsweep_deg: 90.0\n"
     )
     argv = [a.format(configs=CONFIGS, studies=REPO / "studies", tmp=tmp_path) for a in args]

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from curvtrack._numbers import MAX_LENGTH
+from curvtrack.config import ConfigError, check_reach, config_from_dict
 from curvtrack.sweep.designs import StudyError
 from curvtrack.sweep.study import Study, load_yaml, study_from_dict
 from curvtrack.tune.spec import check_sampler_seed
@@ -89,4 +90,24 @@ def autotune_study(
     }
     if paths is not None:
         study["paths"] = paths
-    return study_from_dict(study, source=source.resolve().parent / "autotune.yaml")
+    # Errors in the terms of the file given: the study made of it has keys the user never
+    # wrote (its ``base``, its ``paths[0]``; a path config is a track config's ``path``).
+    inner = ("paths[0]: ", "path: ") if paths is not None else ("base: ",)
+
+    def own_terms(text: str) -> StudyError:
+        for prefix in inner:
+            text = text.removeprefix(prefix)
+        return StudyError(f"{source}: {text}")
+
+    try:
+        built = study_from_dict(study, source=source.resolve().parent / "autotune.yaml")
+    except StudyError as exc:
+        raise own_terms(str(exc)) from None
+    # A path out of the arm's reach, said before any trial (tuning would say it too, of
+    # its own study's paths).
+    for _, path in built.paths:
+        try:
+            check_reach(config_from_dict(built.config_for({}, path)))
+        except ConfigError as exc:
+            raise own_terms(str(exc)) from None
+    return built

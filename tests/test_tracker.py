@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -274,26 +275,28 @@ def test_steps_csv_is_the_pandas_table_to_the_byte(
     assert file.read_bytes() == result.to_pandas().to_csv(index=False).encode()
 
 
-def test_summary_figures_are_consistent(paper_run: TrackResult) -> None:
-    s = paper_run.summary
-    errors = np.array(paper_run.log.position_error)
+def test_summary_figures_are_the_logs(paper_run: TrackResult) -> None:
+    """Every figure of the summary recounted from the per-step log, by other code than
+    the summary's (which both engines share)."""
+    s, log = paper_run.summary, paper_run.log
+    errors = np.array(log.position_error)
     assert s.max_position_error == errors.max()
     assert s.rms_position_error == pytest.approx(math.sqrt(np.mean(errors**2)))
     assert s.overshoot_pct == pytest.approx(100 * (errors.max() - 10.0) / 10.0)
-    assert s.corrections == s.corrections_lambda + s.corrections_mu
-    assert set(s.to_dict()) >= {
-        "steps",
-        "corrections",
-        "corrections_lambda",
-        "corrections_mu",
-        "switches",
-        "max_position_error",
-        "overshoot_pct",
-        "rms_position_error",
-        "max_tangential_error_deg",
-        "coverage",
-        "termination",
-    }
+    # Reported in degrees (the log holds radians).
+    assert s.max_tangential_error_deg == pytest.approx(
+        np.degrees(np.max(np.abs(log.tangential_error))), rel=1e-15
+    )
+    assert s.steps == log.step[-1] == len(log.step) - 1
+    made = [d for c, d in zip(log.correction, log.driving, strict=True) if c]
+    assert (s.corrections, s.corrections_lambda, s.corrections_mu) == (
+        len(made),
+        made.count(Driving.LAMBDA),
+        made.count(Driving.MU),
+    )
+    assert s.switches == sum(a is not b for a, b in itertools.pairwise(log.driving))
+    assert s.termination == paper_run.termination.value
+    assert s.coverage == pytest.approx(s.traversed_length / s.reachable_length, rel=1e-15)
 
 
 @pytest.mark.parametrize(

@@ -8,6 +8,7 @@ import os
 import re
 import subprocess
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -524,6 +525,46 @@ def test_sampler_defaults_and_options_reach_optuna() -> None:
     assert tpe._multivariate is True  # curvtrack's default for tpe
     own = make_sampler(parse_tune({"sampler": {"type": "tpe", "multivariate": False}}).sampler)
     assert own._multivariate is False
+
+
+@pytest.mark.parametrize(
+    ("kind", "name"),
+    [
+        ("tpe", "TPESampler"),
+        ("nsga2", "NSGAIISampler"),
+        ("cmaes", "CmaEsSampler"),
+        ("random", "RandomSampler"),
+        ("qmc", "QMCSampler"),
+    ],
+)
+def test_each_sampler_type_is_its_optuna_class_and_seeded(kind: str, name: str) -> None:
+    """A sampler of another class would run too: the class is asserted, and the seed is
+    shown to reach it (two samplers of one seed propose alike, of two seeds not)."""
+    import optuna
+
+    from curvtrack.tune.samplers import make_sampler
+
+    def proposals(seed: int) -> list[float]:
+        sampler = make_sampler(parse_tune({"sampler": {"type": kind, "seed": seed}}).sampler)
+        assert type(sampler) is getattr(optuna.samplers, name)
+        study = optuna.create_study(sampler=sampler)
+        for _ in range(3):
+            trial = study.ask()
+            study.tell(trial, trial.suggest_float("x", 0.0, 1.0))
+        return [t.params["x"] for t in study.trials]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Optuna's experimental-feature notes
+        assert proposals(1) == proposals(1) != proposals(2)
+
+
+def test_qmc_is_scrambled_by_default() -> None:
+    from curvtrack.tune.samplers import make_sampler
+
+    qmc = make_sampler(parse_tune({"sampler": {"type": "qmc", "seed": 2}}).sampler)
+    assert qmc._scramble is True  # unscrambled, every seed gives the same points
+    own = make_sampler(parse_tune({"sampler": {"type": "qmc", "scramble": False}}).sampler)
+    assert own._scramble is False
 
 
 @pytest.mark.parametrize(

@@ -104,6 +104,24 @@ def test_step_size_follows_the_curvature_at_e(
     assert sizes == {0.5, 1.5}
 
 
+@pytest.mark.parametrize("measure", ["geometric", "curvature_only"])
+def test_step_size_follows_the_curvature_rate_at_e_when_the_rule_is_geometric(
+    paper_arm: RRArm, paper_path: PolynomialPath, measure: str
+) -> None:
+    """A curvature limit no point reaches, and a rate limit within the path's rates (7e-8
+    to 6e-6 mm^-2): the geometric rule takes small steps exactly where |dkappa/ds| at E is
+    over the limit; the curvature-only rule never does."""
+    st = TrackerSettings(curvature_limit=1.0, curvature_rate_limit=3e-6, step_rule_measure=measure)
+    log = track(paper_arm, paper_path, st, LAM0, MU0).log
+    rate = [paper_path.at(u).curvature_rate for u in log.u]
+    for k in range(1, len(log.step)):
+        small = measure == "geometric" and abs(rate[k - 1]) > st.curvature_rate_limit
+        expected = st.increment_small_deg if small else st.increment_large_deg
+        assert math.degrees(abs(log.increment[k])) == pytest.approx(expected)
+    sizes = {round(math.degrees(abs(v)), 6) for v in log.increment[1:]}
+    assert sizes == ({0.5, 1.5} if measure == "geometric" else {1.5})
+
+
 def test_lower_curvature_limits_cost_steps(paper_arm: RRArm, paper_path: PolynomialPath) -> None:
     """Section 4: limits of 0.0009 make the run take more steps (the paper: 188 against 115)."""
     base = track(paper_arm, paper_path, TrackerSettings(), LAM0, MU0).summary

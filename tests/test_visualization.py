@@ -60,6 +60,15 @@ def test_desired_path_lies_on_the_polynomial(
     assert x[-1] == pytest.approx(paper_path.x_end)
     expected_y = [paper_path.y(v) for v in x]
     np.testing.assert_allclose(data.desired_y, expected_y, rtol=0, atol=1e-9)
+    # Drawn densely enough to look smooth: the curve strays from its chords by a tenth of
+    # a millimetre at most (a chord of the whole is off by far more), and in order.
+    gaps = np.hypot(np.diff(x), np.diff(data.desired_y))
+    assert gaps.max() < 10.0
+    assert np.all(np.diff(x) < 0.0)  # this path runs towards -x
+    for a, b in itertools.pairwise(range(len(x))):
+        mid = 0.5 * (x[a] + x[b])
+        chord_y = 0.5 * (data.desired_y[a] + data.desired_y[b])
+        assert abs(paper_path.y(mid) - chord_y) < 0.1
 
 
 def test_correction_points_are_the_rows_flagged_correction(
@@ -219,8 +228,19 @@ def test_plot_joints_error_draws_the_plot_data(result: TrackResult) -> None:
     np.testing.assert_array_equal(lam.get_ydata(), data.lambda_deg)
     mu = _line(ax_joints, data.mu_label)
     np.testing.assert_array_equal(mu.get_ydata(), data.mu_deg)
-    # One shaded band per driving span, labelled with its driving variable.
+    # One shaded band per driving span, as wide as the span (to the next span's first
+    # step; the last to the last step), labelled with its driving variable.
     assert len(ax_joints.patches) == len(data.spans)
+    last = data.steps[-1]
+    for patch, span in zip(ax_joints.patches, data.spans, strict=True):
+        if hasattr(patch, "get_width"):  # matplotlib >= 3.9 draws a Rectangle
+            lo, hi = patch.get_x(), patch.get_x() + patch.get_width()
+        else:
+            xs = np.asarray(patch.get_xy())[:, 0]
+            lo, hi = xs.min(), xs.max()
+        assert (lo, hi) == (span.first_step, min(span.last_step + 1, last))
+    assert data.spans[0].first_step == 0
+    assert min(data.spans[-1].last_step + 1, last) == last
     span_texts = [t.get_text() for t in ax_joints.texts]
     assert len(span_texts) == len(data.spans)
     for text, span in zip(span_texts, data.spans, strict=True):

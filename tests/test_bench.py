@@ -33,7 +33,11 @@ def test_bench_quick_writes_every_figure(
     assert set(result["one_run_ms"]) == {"reference", "fast"}
     assert {"paper", "waypoints", "runs"} <= set(result["sweep_runs_per_s"])
     assert len(result["scaling_runs"]["runs_per_s"]) == 3
-    assert result["scaling_runs"]["shape"] in ("flat", "not flat")
+    rates = result["scaling_runs"]["runs_per_s"]
+    # The word follows from the rates (no rate is asserted: the machine's speed varies).
+    assert result["scaling_runs"]["shape"] == (
+        "flat" if max(rates) <= 1.2 * min(rates) else "not flat"
+    )
     scaling = result["scaling_runs"]
     # seconds = fixed + per_run * runs holds at the largest sweep (fixed 0) and the smallest.
     small, large = scaling["runs"][0], scaling["runs"][-1]

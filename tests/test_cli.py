@@ -369,19 +369,22 @@ def test_usage_errors_name_what_is_wrong_in_one_line(
 
 
 def test_bench_checks_its_output_file_before_measuring(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A location that cannot be written fails at once, not after the benchmark."""
-    import time
+    """A location that cannot be written fails at once, not after the benchmark (which
+    is never started: it would fail the test)."""
+    from curvtrack import bench
 
+    def measured(quick: bool = False) -> dict[str, object]:
+        pytest.fail("the benchmark ran before its output file was checked")
+
+    monkeypatch.setattr(bench, "run_bench", measured)
     (tmp_path / "a_file").write_text("")
     for out, message in [
         (tmp_path, rf"^curvtrack: error: Is a directory: {re.escape(str(tmp_path))}$"),
         (tmp_path / "a_file" / "bench.json", r"^curvtrack: error: Not a directory: .*a_file"),
     ]:
-        start = time.perf_counter()
         assert main(["bench", "--quick", "--out", str(out)]) == 2
-        assert time.perf_counter() - start < 5.0  # the quick benchmark takes a minute
         err = capsys.readouterr().err
         assert err.count("\n") == 1
         assert re.search(message, err.strip()), err

@@ -751,7 +751,7 @@ def test_build_run_paper() -> None:
     assert setup.mu0 == pytest.approx(math.radians(20.0))
     assert {key: getattr(setup.settings, key) for key in TABLE1} == TABLE1
     assert setup.path.start == pytest.approx((984.807753012208, 0.0015), abs=1e-3)
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="cannot assign to field 'lam0'"):
         setup.lam0 = 0.0  # type: ignore[misc]
 
 

@@ -217,6 +217,27 @@ def test_sampled_design_runs_and_is_reproducible(
         ),
         ("", r"the study file is empty"),
         ("- 1\n- 2\n", r"the top level must be a mapping"),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "paths: [{configs}/paths/circle.yaml, {configs}/paths/circle.yaml]\n",
+            r"^paths\[1\]: two paths are named 'circle'; give them names$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters: {{tracker.theta_gain: {{low: .nan, high: 0.9}}}}\n",
+            r"^parameters\.tracker\.theta_gain: `low` and `high` must be finite, but got "
+            r"\(low=nan, high=0\.9\)$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: grid}}\n"
+            "parameters: {{tracker.theta_gain: {{low: 0.1, high: 0.9, num: 0}}}}\n",
+            r"^parameters\.tracker\.theta_gain: `num >= 1` must hold, but got num=0$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: grid}}\n"
+            "parameters: {{tracker.theta_gain: {{low: 0.1, high: 0.9, step: 0.1, log: true}}}}\n",
+            r"^parameters\.tracker\.theta_gain: `step` cannot be used with `log: true`$",
+        ),
     ],
 )
 def test_bad_studies(tmp_path: Path, body: str, message: str) -> None:

@@ -244,9 +244,9 @@ def test_missing_column_is_reported() -> None:
 
 def test_plot_data_is_frozen(grid_table: pd.DataFrame) -> None:
     effect = main_effects_data(grid_table, [POS])[0]
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="cannot assign to field 'mean'"):
         effect.mean = ()  # type: ignore[misc]
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match=r"takes 1 positional argument but 3 were given"):
         MainEffect("p", "m")  # type: ignore[misc]
 
 

@@ -404,9 +404,16 @@ def test_every_open_choice_runs(paper_arm: RRArm, paper_path: PolynomialPath) ->
         {"step_rule_lookahead": 100.0},
         {"initial_driving": "mu"},
     ):
-        s = track(paper_arm, paper_path, TrackerSettings(**change), LAM0, MU0).summary
+        run = track(paper_arm, paper_path, TrackerSettings(**change), LAM0, MU0)
+        s = run.summary
         assert s.coverage > 0.99, change
-        assert s.to_dict() != base.to_dict() or change == {"initial_driving": "mu"}, change
+        if change == {"initial_driving": "mu"}:
+            # At the paper's start |n'| is over the limit: lambda, the default, hands over
+            # to mu at once (a selection, not a switch), so the two runs are one.
+            assert run.log.driving[0] is Driving.MU
+            assert s.to_dict() == base.to_dict()
+        else:
+            assert s.to_dict() != base.to_dict(), change
 
 
 def test_top_level_names_are_the_modules_own() -> None:

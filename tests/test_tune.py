@@ -105,6 +105,8 @@ def test_constraints_are_hard_limits() -> None:
         ({"sampler": {"type": "random", "seed": 2**32}}, r"but got seed=4294967296$"),
         ({"sampler": {"type": "tpe", "seed": 1.5}}, r"tune\.sampler\.seed: must be an integer"),
         ({"budget": 3}, r"tune: unknown key 'budget'; valid keys: objectives"),
+        ({"batch": 0}, r"^tune\.batch: must be a whole number >= 1, but got 0$"),
+        ({"batch": True}, r"^tune\.batch: must be a whole number >= 1, but got True$"),
         (
             {"objectives": [{"metric": "steps", "direction": "down"}]},
             r"must be minimize or maximize",
@@ -183,8 +185,12 @@ def test_tuned_setting_beats_table1_within_the_limit(paper_tuning: tuple[Path, o
     # The chosen setting is the feasible one with the fewest steps.
     feasible = outcome.per_trial[outcome.per_trial["feasible"]]
     assert row["steps"] == feasible["steps"].min()
-    # Infeasible trials are never chosen, however few steps they take.
-    assert set(outcome.per_trial.columns) >= {"constraint: max_position_error <= 10", "feasible"}
+    # Feasible is both constraints holding, recomputed from the metrics; and no trial of
+    # fewer steps is feasible, however few steps it takes.
+    trials = outcome.per_trial
+    holds = (trials["max_position_error"] <= 10.0) & (trials["coverage"] >= 0.99)
+    assert trials["feasible"].astype(bool).tolist() == holds.tolist()
+    assert not trials[trials["steps"] < row["steps"]]["feasible"].astype(bool).any()
 
 
 def test_track_best_yaml_gives_the_reported_metrics(
@@ -985,3 +991,27 @@ def test_a_tuned_range_whose_step_outspans_it_is_refused(
         "hold to tune a range, but got (low=1.0, high=5.0, step=10.0)\n"
     )
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("command", "design", "message"),
+    [
+        (
+            "sweep",
+            "design: {{type: random, samples: 4}}\n",
+            "a sampled design needs at least one parameter",
+        ),
+        ("tune", "tune: {{trials: 2}}\n", "tuning needs at least one parameter to vary"),
+    ],
+)
+def test_a_study_without_parameters_to_sample_or_tune_is_refused(
+    command: str,
+    design: str,
+    message: str,
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    study = write_study("name: t\nbase: {configs}/paper_table1.yaml\n" + design)
+    assert main([command, str(study), "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err == f"curvtrack: error: parameters: {message}\n"

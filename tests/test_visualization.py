@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from pathlib import Path
@@ -170,7 +171,7 @@ def test_limit_follows_the_settings(paper_arm: RRArm, paper_path: PolynomialPath
 
 def test_plot_data_is_frozen(result: TrackResult) -> None:
     data = path_plot_data(result)
-    with pytest.raises(AttributeError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="cannot assign to field 'title'"):
         data.title = "other"  # type: ignore[misc]
 
 

@@ -62,6 +62,8 @@ def test_bench_quick_writes_every_figure(
     for when in ("before", "after"):
         assert set(machine[when]) == {"one_process_ms", "two_processes_ms"}
         assert all(ms > 0 for ms in machine[when].values())
+    assert len(machine["around_one_run_ms"]) == 2
+    assert all(ms > 0 for ms in machine["around_one_run_ms"])
 
 
 def test_the_lockstep_prototype_runs_and_agrees_with_the_reference(tmp_path: Path) -> None:

@@ -139,6 +139,15 @@ print(1e3 * statistics.median(times))
 """
 
 
+def _calibration_here_ms() -> float:
+    """The calibration workload's time (ms, the median of five) in this process: taken
+    just before and after the one-run figures, whose 50 runs last a tenth of a second,
+    so that a spell of the machine in that moment shows beside them."""
+    namespace: dict[str, Any] = {}
+    exec(_CALIBRATION.rsplit("print", 1)[0], namespace)  # the same code, not printed
+    return float(1e3 * statistics.median(namespace["times"]))
+
+
 def _machine_speed() -> dict[str, Any]:
     """The calibration workload's time (ms, the median of five) in one process, and in two
     processes at once (one a core; the slower's), so that a figure measured in a slow
@@ -217,7 +226,7 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
         "quick": quick,
         "python": _interpreter(),
     }
-    machine = {
+    machine: dict[str, Any] = {
         "workload": f"a pure-Python loop of {_CALIBRATION_ADDITIONS:,} float additions",
         "before": _machine_speed(),
     }
@@ -228,10 +237,13 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
 
     row = fast.settings_row(st, setup.lam0, setup.mu0)
     fast.fast_summaries(arm, path, [row])  # load or compile the kernel
+    around = [_calibration_here_ms()]
     result["one_run_ms"] = {
         "reference": 1e3 * _median_time(reference, 50),
         "fast": 1e3 * _median_time(lambda: fast.fast_summaries(arm, path, [row]), 50),
     }
+    around.append(_calibration_here_ms())
+    machine["around_one_run_ms"] = around
 
     from curvtrack.sweep.engine import close_pool, start_pool
 
@@ -345,7 +357,9 @@ def format_bench(result: dict[str, Any]) -> str:
         f"python: {py['implementation']} {py['version']} at {py['executable']} "
         f"(numpy {py['numpy']}, numba {py['numba']})",
         f"one run of the paper's example: reference {one['reference']:.3f} ms, "
-        f"fast {one['fast']:.3f} ms",
+        f"fast {one['fast']:.3f} ms (the machine's loop just before and after: "
+        + " / ".join(f"{ms:.1f}" for ms in result["machine"]["around_one_run_ms"])
+        + " ms)",
         f"sweep of {sw['runs']} random runs, end to end as `curvtrack sweep` runs it: "
         f"paper path {sw['paper']:.0f} runs/s, waypoint path {sw['waypoints']:.0f} runs/s",
         "scaling: "

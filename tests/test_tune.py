@@ -8,6 +8,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -1015,3 +1016,28 @@ def test_a_study_without_parameters_to_sample_or_tune_is_refused(
     study = write_study("name: t\nbase: {configs}/paper_table1.yaml\n" + design)
     assert main([command, str(study), "--out", str(tmp_path / "o")]) == 2
     assert capsys.readouterr().err == f"curvtrack: error: parameters: {message}\n"
+
+
+def test_a_stale_journal_lock_is_refused_not_waited_for(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A process killed while writing leaves Optuna's lock (a symbolic link beside the
+    journal), and every later tuning waited for it forever, warning every 10 s."""
+    study = tuned(write_study, "tune: {{trials: 2}}\n")
+    args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
+    assert main(args) == 0
+    journal = tmp_path / "o" / "optuna.journal"
+    lock = journal.with_name("optuna.journal.lock")
+    lock.symlink_to(journal)
+    old = time.time() - 3600
+    os.utime(lock, (old, old), follow_symlinks=False)
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(
+        f"curvtrack: error: --storage: {str(lock)!r} is a lock of the journal left by a "
+        "process stopped while writing (3600 s old;"
+    )
+    assert err.endswith("when no process is tuning with the journal, delete the lock\n")
+    lock.unlink()
+    assert main([*args, "--trials", "1"]) == 0

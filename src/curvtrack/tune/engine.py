@@ -84,7 +84,29 @@ def open_storage(storage: str | None, out: Path) -> Any:
         )
     path.parent.mkdir(parents=True, exist_ok=True)
     _check_journal_end(path)
+    _check_stale_lock(path)
     return JournalStorage(JournalFileBackend(str(path)))
+
+
+#: Seconds after which the journal's lock is taken for one left by a killed process: a
+#: process holds it for the milliseconds of a write.
+_STALE_LOCK_S = 60.0
+
+
+def _check_stale_lock(path: Path) -> None:
+    """Optuna locks a journal with a symbolic link beside it for each write; a process
+    killed while writing leaves the link, and every later process waits for it forever."""
+    lock = path.with_name(path.name + ".lock")
+    try:
+        age = time.time() - lock.lstat().st_mtime
+    except FileNotFoundError:
+        return
+    if age > _STALE_LOCK_S:
+        raise StudyError(
+            f"--storage: {str(lock)!r} is a lock of the journal left by a process stopped "
+            f"while writing ({age:.0f} s old; a write holds it for milliseconds); when no "
+            "process is tuning with the journal, delete the lock"
+        )
 
 
 def _check_journal_end(path: Path) -> None:
@@ -466,14 +488,18 @@ _VALUES_MEANING = "curvtrack:values"
 _WORKER_STOP: Any = None
 
 
-def _start_worker(stop: Any) -> None:
+def _start_worker(stop: Any, parent: int) -> None:
     """A worker leaves Ctrl-C to its parent, which asks it to stop through ``stop``: it
     ends after telling the trials of its batch, so none is left running in the storage and
-    no worker prints a traceback of its own."""
+    no worker prints a traceback of its own. It exits when the parent is gone (killed, it
+    cannot ask): else it would tune on alone."""
     import signal
+
+    from curvtrack.sweep.worker import watch_parent
 
     global _WORKER_STOP
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent(parent)
     _WORKER_STOP = stop
 
 
@@ -493,7 +519,7 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
     study, out, storage = tuner.study, tuner.out, tuner.storage_arg
     ctx = get_context("spawn")
     stop = ctx.Event()
-    with ctx.Pool(workers, initializer=_start_worker, initargs=(stop,)) as pool:
+    with ctx.Pool(workers, initializer=_start_worker, initargs=(stop, os.getpid())) as pool:
         results = [
             pool.apply_async(_worker, (study, out, storage, share, k))
             for k, share in enumerate(shares)

@@ -330,7 +330,21 @@ def test_a_design_is_counted_against_the_runs_a_sweep_holds(
     assert ListDesign(runs=runs.runs[:100]).size_problem([], 1) is None
 
 
-def test_a_steps_count_does_not_overflow() -> None:
-    tiny = Range(name="a", low=0.0, high=1.0, step=1e-320)
-    assert tiny.grid_size() == 2**62 + 1
-    assert GridDesign().size_problem([tiny], 1) is not None
+@pytest.mark.parametrize("step", [1e-320, 1e-30, 6.9e-16])
+def test_a_step_too_small_to_count_its_values_is_refused(step: float) -> None:
+    """A sampled design's quantisation overflowed (``floor(inf)``) and Optuna's decimal
+    arithmetic failed on such steps, with tracebacks."""
+    with pytest.raises(
+        StudyError,
+        match=rf"^parameters\.a: `step >= \(high - low\) / 1e15` must hold, but got "
+        rf"\(low=3\.0, high=10\.0, step={step}\)$",
+    ):
+        Range(name="a", low=3.0, high=10.0, step=step)
+
+
+def test_a_step_at_the_bound_counts_its_values_without_overflow() -> None:
+    fine = Range(name="a", low=0.0, high=1.0, step=1e-15)
+    assert fine.grid_size() in (10**15, 10**15 + 1)  # 1 / 1e-15 rounds below 1e15
+    assert GridDesign().size_problem([fine], 1) is not None  # far too many to grid
+    values = RandomDesign(samples=3, seed_value=1).points([fine])
+    assert all(0.0 <= v["a"] <= 1.0 for v in values)

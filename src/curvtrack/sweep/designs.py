@@ -76,6 +76,10 @@ class Categorical:
         return [self.values[k] for k in index.tolist()]
 
 
+#: The most steps a range's `step` may cut it into: past this the values are rounding.
+_MAX_STEPS_IN_RANGE = 1e15
+
+
 @dataclass(frozen=True, kw_only=True)
 class Range:
     """A numeric parameter in ``[low, high]``, log-spaced if ``log``, quantised by ``step``."""
@@ -111,6 +115,13 @@ class Range:
                 raise StudyError(f"{where}: give `num` or `step`, not both")
             if self.log:
                 raise StudyError(f"{where}: `step` cannot be used with `log: true`")
+            if (high - low) / self.step > _MAX_STEPS_IN_RANGE:
+                # Its values could not be counted (a sampled design's quantisation overflowed,
+                # Optuna's decimal arithmetic failed); a grid of them would be far too large.
+                raise StudyError(
+                    f"{where}: `step >= (high - low) / 1e15` must hold, but got "
+                    f"({low=}, {high=}, step={self.step})"
+                )
         if self.integer and not all(
             v is None or float(v).is_integer() for v in (low, high, self.step)
         ):

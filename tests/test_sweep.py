@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import pytest
@@ -14,6 +16,7 @@ from curvtrack.cli import main
 from curvtrack.config import config_from_dict, load_track_config, run_track
 from curvtrack.sweep import StudyError, load_study, run, run_study
 from curvtrack.sweep import worker as worker_module
+from curvtrack.sweep.designs import WorkerLost
 from curvtrack.sweep.study import METRICS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -299,3 +302,59 @@ def test_run_study_and_study_from_dict_name_an_argument_of_the_wrong_kind(tmp_pa
         TypeError, match=r"^`workers` must be a whole number, but got workers='2'\.$"
     ):
         run_study(study, workers="2", out=tmp_path / "o")  # type: ignore[arg-type]
+
+
+def _die_on_the_second_batch(batch: list[tuple[str, Any]]) -> list[dict[str, Any]]:
+    """A runner for worker processes: a worker ends abruptly, as one the kernel kills."""
+    from curvtrack.sweep.worker import run_batch
+
+    if any(run_id.startswith(("0", "1", "2")) for run_id, _ in batch):
+        os._exit(3)
+    return run_batch(batch)
+
+
+def test_a_worker_that_dies_ends_the_sweep_in_one_line_with_the_finished_runs_kept(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    write_study: Callable[..., Path],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """BrokenProcessPool came out as a traceback; the batches finished are stored, and a
+    second sweep runs the rest."""
+    monkeypatch.setenv("CURVTRACK_POOL_STARTUP_S", "0")
+    study = write_study(
+        "name: arm\nbase: {configs}/paper_table1.yaml\n"
+        "design: {{type: random, samples: 60, seed: 3}}\n"
+        "parameters: {{mechanism.l1: {{low: 490, high: 510}}}}\n"
+    )
+    out = tmp_path / "out"
+    with pytest.raises(WorkerLost, match=r"^a worker process ended abruptly \(killed, or out"):
+        run_study(
+            load_study(study),
+            workers=2,
+            out=out,
+            progress=False,
+            batch_seconds=1e-6,  # batches of one run
+            runner=_die_on_the_second_batch,
+        )
+    table = pd.read_csv(out / "results.csv")
+    assert len(table) == 60  # every run listed, those not run as pending
+    stored = table[table["status"] != "pending"]
+    assert set(stored["status"]) == {"ok"}
+    assert not stored["run_id"].str.startswith(("0", "1", "2")).any()
+    again = run_study(load_study(study), workers=1, out=out, progress=False)
+    assert again.computed == 60 - len(stored)
+    assert set(again.table["status"]) == {"ok"}
+
+
+def test_the_command_line_reports_a_lost_worker_in_one_line_with_status_1(
+    grid_study: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from curvtrack.sweep import engine
+
+    def lost(*args: object, **kwargs: object) -> None:
+        raise WorkerLost("a worker process ended abruptly")
+
+    monkeypatch.setattr(engine, "run_study", lost)
+    assert main(["sweep", str(grid_study)]) == 1  # not the input's fault: not 2
+    assert capsys.readouterr().err == "curvtrack: error: a worker process ended abruptly\n"

@@ -412,7 +412,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The input errors a command may raise, all reported in one line.
         from curvtrack.config import ConfigError
         from curvtrack.mechanisms.rr import UnreachableError
-        from curvtrack.sweep.designs import StudyError
+        from curvtrack.sweep.designs import StudyError, WorkerLost
         from curvtrack.tracker import InitialPoseError
 
         input_errors = (ConfigError, InitialPoseError, UnreachableError, StudyError)
@@ -424,6 +424,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 status: int = args.handler(args)
         except input_errors as exc:
             return _fail(_one_line(exc))
+        except WorkerLost as exc:  # not the input's fault: exit status 1, in one line
+            print(f"{PROG}: error: {exc}", file=sys.stderr)
+            return 1
         except BrokenPipeError:  # stdout closed early (`curvtrack ... | head`): not an error
             _silence_stdout()
             return 1

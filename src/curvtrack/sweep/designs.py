@@ -32,6 +32,7 @@ __all__ = [
     "RandomDesign",
     "Range",
     "StudyError",
+    "WorkerLost",
     "unknown_keys",
 ]
 
@@ -40,6 +41,12 @@ Value = float | int | str | bool
 
 class StudyError(ValueError):
     """A study file is invalid; the message is one line naming the key and the value."""
+
+
+class WorkerLost(RuntimeError):
+    """A sweep's worker process ended abruptly (killed, out of memory): not the study's
+    fault. Here, beside :class:`StudyError`, so that the command line can catch it
+    without importing the engine."""
 
 
 def unknown_keys(data: Mapping[Any, Any], valid: Iterable[str]) -> list[Any]:

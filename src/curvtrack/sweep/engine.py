@@ -20,6 +20,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from multiprocessing import get_context
@@ -30,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from curvtrack import __version__
+from curvtrack.sweep.designs import WorkerLost
 from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore, column_array, table_frame
 from curvtrack.sweep.study import METRICS, Expansion, QuickRuns, Study, load_study
@@ -667,12 +669,22 @@ def _drain(
 def _store(
     finished: set[Future[list[dict[str, Any]]]], store: ResultsStore, bar: Any, timed: list[Any]
 ) -> None:
+    lost = False
     for future in finished:
-        rows = future.result()
+        try:
+            rows = future.result()
+        except BrokenProcessPool:
+            lost = True  # the batches finished beside it are still stored
+            continue
         store.append(rows)
         timed[0] += sum(float(r.get("wall_time_s") or 0.0) for r in rows)
         timed[1] += len(rows)
         bar.update(len(rows))
+    if lost:
+        raise WorkerLost(
+            "a worker process ended abruptly (killed, or out of memory); the runs finished "
+            "are stored: run the sweep again to run the others"
+        )
 
 
 def _manifest(

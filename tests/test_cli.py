@@ -544,3 +544,23 @@ def test_every_bad_input_exits_2_with_one_line(
     _assert_one_line_error(err)
     assert re.search(message, err), err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("command", ["track", "sweep", "tune", "autotune", "reproduce"])
+@pytest.mark.parametrize("inside", [False, True])
+def test_an_output_folder_that_is_a_file_names_the_option(
+    command: str, inside: bool, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``File exists: afile`` or ``Not a directory: afile/parts`` named no option."""
+    file = tmp_path / "afile"
+    file.write_text("")
+    out = file / "x" if inside else file
+    given = {"track": ["a.yaml"], "sweep": ["s.yaml"], "tune": ["s.yaml"], "autotune": ["p.yaml"]}
+    argv = [command, *given.get(command, []), "--out", str(out)]
+    assert main(argv) == 2
+    what = f"is inside {str(file)!r}, a file" if inside else "is a file"
+    assert capsys.readouterr().err == (
+        f"curvtrack: error: argument --out: {str(out)!r} {what}; name a folder "
+        f"(see `curvtrack {command} --help`)\n"
+    )
+    assert file.read_text() == ""

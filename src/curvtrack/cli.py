@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument(
         "--out",
         metavar="DIR",
-        type=_out_path,
+        type=_out_folder,
         default=Path("results", "paper"),
         help="output folder (default: results/paper)",
     )
@@ -203,7 +203,7 @@ def _positive_float(text: str) -> float:
 
 def _add_out_and_plot(parser: argparse.ArgumentParser, default_out: str, figures: str) -> None:
     parser.add_argument(
-        "--out", metavar="DIR", type=_out_path, help=f"output folder (default: {default_out})"
+        "--out", metavar="DIR", type=_out_folder, help=f"output folder (default: {default_out})"
     )
     parser.add_argument(
         "--plot",
@@ -462,6 +462,17 @@ def _out_path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("must not be empty")
     return Path(text)
+
+
+def _out_folder(text: str) -> Path:
+    """An output folder: not empty, and neither it nor a folder above it a file (the
+    error would otherwise name a file inside it, and not the option)."""
+    path = _out_path(text)
+    for part in (path, *path.parents):
+        if part.exists() and not part.is_dir():
+            what = "is a file" if part == path else f"is inside {str(part)!r}, a file"
+            raise argparse.ArgumentTypeError(f"{text!r} {what}; name a folder")
+    return path
 
 
 def _fail(message: str) -> int:

@@ -62,6 +62,13 @@ def test_track_writes_every_file(tmp_path: Path, capsys: pytest.CaptureFixture[s
         assert len(data) > 1000
         assert data.startswith(PNG_SIGNATURE)
 
+    # Written again with --no-plot: the first run's figures are not left to pass for the
+    # second's.
+    circle = Path(__file__).resolve().parents[1] / "configs" / "circle_loop.yaml"
+    assert main(["track", str(circle), "--out", str(out), "--no-plot"]) == 0
+    assert _files(out) == RUN_FILES - {"fig_path.png", "fig_joints_error.png"}
+    assert main(["track", str(TABLE1), "--out", str(out)]) == 0
+
     result = run_track(load_track_config(TABLE1))
     assert _summary(out) == result.summary.to_dict()
     steps = pd.read_csv(out / "steps.csv")

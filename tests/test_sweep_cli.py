@@ -552,3 +552,23 @@ def _interrupt_kill_resume(
     assert manifest["computed_this_call"] + manifest["skipped_as_done"] == runs
     assert set(ids) <= set(table["run_id"])
     assert yaml.safe_load(study.read_text())["name"] == manifest["study"]
+
+
+def test_a_folder_swept_again_keeps_no_figure_of_the_sweep_before(
+    small_study: Path, write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """The heatmap of a two-parameter study stayed beside a one-parameter study's results,
+    and every figure beside a --no-plot sweep's."""
+    out = tmp_path / "out"
+    figures = {"fig_main_effects.png", "fig_heatmap.png", "fig_pareto.png", "fig_overlay.png"}
+    assert main(["sweep", str(small_study), "--out", str(out), "--workers", "1"]) == 0
+    assert {p.name for p in out.glob("fig_*.png")} == figures
+    one = write_study(
+        "name: small\nbase: {configs}/paper_table1.yaml\ndesign: {{type: grid}}\n"
+        "parameters:\n  tracker.position_error_limit: [3, 10]\n",
+        "one.yaml",
+    )
+    assert main(["sweep", str(one), "--out", str(out), "--workers", "1", "--fresh"]) == 0
+    assert {p.name for p in out.glob("fig_*.png")} == figures - {"fig_heatmap.png"}
+    assert main(["sweep", str(one), "--out", str(out), "--no-plot"]) == 0
+    assert not list(out.glob("fig_*.png"))

@@ -307,8 +307,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print("figures: " + ", ".join(p.name for p in written))
         for note in notes:
             print(note)
+    else:
+        written = []
+    # A folder swept again: the figures of the sweep before that this one does not make
+    # (a heatmap of two parameters, all of them with --no-plot) would pass for its own.
+    for name in SWEEP_FIGURES:
+        if outcome.out / name not in written:
+            (outcome.out / name).unlink(missing_ok=True)
     print(f"results: {outcome.out / 'results.parquet'}")
     return 0
+
+
+#: Every figure ``curvtrack sweep`` may write in its output folder.
+SWEEP_FIGURES = ("fig_main_effects.png", "fig_heatmap.png", "fig_pareto.png", "fig_overlay.png")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

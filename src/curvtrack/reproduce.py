@@ -142,6 +142,10 @@ def write_run(
             figure = out_dir / name
             draw(result).savefig(figure, dpi=FIGURE_DPI)
             written.append(figure)
+    else:
+        # A folder written again: the figures of the run before would pass for this one's.
+        for name in (PATH_FIGURE_FILE, JOINTS_FIGURE_FILE):
+            (out_dir / name).unlink(missing_ok=True)
     return written
 
 

@@ -1041,3 +1041,22 @@ def test_a_stale_journal_lock_is_refused_not_waited_for(
     assert err.endswith("when no process is tuning with the journal, delete the lock\n")
     lock.unlink()
     assert main([*args, "--trials", "1"]) == 0
+
+
+def test_an_interrupt_before_any_trial_is_told_leaves_a_trials_table_with_its_header(
+    write_study: Callable[..., Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``trials.csv`` was a single line break, which pandas cannot read."""
+
+    def interrupted(batch: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(engine_module, "run_batch", interrupted)
+    study = tuned(write_study, "tune: {{trials: 4, batch: 4}}\n")
+    with pytest.raises(KeyboardInterrupt):
+        tune(study, out=tmp_path / "o", plot=False)
+    trials = pd.read_csv(tmp_path / "o" / "trials.csv")
+    assert trials.empty
+    assert list(trials.columns[:3]) == ["trial", "path", "tracker.position_error_limit"]
+    assert {"run_id", "status", "steps", "max_position_error"} <= set(trials.columns)
+    assert pd.read_parquet(tmp_path / "o" / "trials.parquet").empty

@@ -52,7 +52,14 @@ def collect(tuner: Tuner, told: int = 0) -> TuneOutcome:
         per_trial = pd.DataFrame(columns=["trial", "state", *names, "feasible", "error"])
 
     stored = tuner.store.load()
-    if not stored.empty and "trial" in stored:
+    if stored.empty:
+        # No trial told yet (interrupted at once): the table's header all the same, for
+        # readers of trials.csv (an empty file is no CSV to pandas).
+        from curvtrack.sweep.study import METRICS
+
+        columns = ["trial", "path", *names, "run_id", "status", "error", *METRICS]
+        stored = pd.DataFrame(columns=[*columns, "wall_time_s", "config"])
+    elif "trial" in stored:
         stored = (
             pd.concat([pd.read_parquet(f) for f in tuner.store.part_files()], ignore_index=True)
             .drop_duplicates(["trial", "path"], keep="last")

@@ -220,6 +220,12 @@ def test_sampled_design_runs_and_is_reproducible(
         ),
         ("", r"the study file is empty"),
         ("- 1\n- 2\n", r"the top level must be a mapping"),
+        # Checked on every path: with the circle first, the line's runs failed one by one.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\nparameters: {{path.radius: [150, 200]}}\n"
+            "paths: [{configs}/paths/circle.yaml, {configs}/paths/line.yaml]\n",
+            r"^parameters\.path\.radius \(on path 'line'\): path: unknown key 'radius'",
+        ),
         (
             "name: x\nbase: {configs}/paper_table1.yaml\n"
             "paths: [{configs}/paths/circle.yaml, {configs}/paths/circle.yaml]\n",

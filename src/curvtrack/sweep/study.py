@@ -704,17 +704,20 @@ def _probe(study: Study, name: str) -> Value:
 
 
 def _check_keys(study: Study) -> None:
-    """Every varied key must exist in a track config: probe it on the base config (a key
-    of the tracker section is known without)."""
+    """Every varied key must exist in a track config: probe it on the base config with
+    each path (a key of the tracker section is known without; a path's key, such as a
+    circle's radius, may be another path's unknown key)."""
     from curvtrack.config import TRACKER_KEYS
 
     for name in study.parameter_names:
         if name.startswith(_TRACKER_PREFIX) and name[len(_TRACKER_PREFIX) :] in TRACKER_KEYS:
             continue
-        raw = study.config_for({name: _probe(study, name)}, study.paths[0][1])
-        try:
-            config_from_dict(raw, origin=study.name)
-        except ConfigError as exc:
-            message = str(exc)
-            if "unknown key" in message or "not a valid" in message:
-                raise StudyError(f"parameters.{name}: {message}") from None
+        for path_name, path in study.paths:
+            raw = study.config_for({name: _probe(study, name)}, path)
+            try:
+                config_from_dict(raw, origin=study.name)
+            except ConfigError as exc:
+                message = str(exc)
+                if "unknown key" in message or "not a valid" in message:
+                    on = f" (on path {path_name!r})" if len(study.paths) > 1 else ""
+                    raise StudyError(f"parameters.{name}{on}: {message}") from None

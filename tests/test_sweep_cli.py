@@ -572,3 +572,28 @@ def test_a_folder_swept_again_keeps_no_figure_of_the_sweep_before(
     assert {p.name for p in out.glob("fig_*.png")} == figures - {"fig_heatmap.png"}
     assert main(["sweep", str(one), "--out", str(out), "--no-plot"]) == 0
     assert not list(out.glob("fig_*.png"))
+
+
+def test_the_summary_tells_repeats_of_a_setting_from_runs_stored_before(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A list of values 3, 3, 3.0: one setting thrice. A new folder said "1 computed now,
+    2 already done"."""
+    study = write_study(
+        "name: rep\nbase: {configs}/paper_table1.yaml\n"
+        "parameters: {{tracker.position_error_limit: [3, 3, 3.0, 5]}}\n"
+    )
+    out = tmp_path / "out"
+    argv = ["sweep", str(study), "--out", str(out), "--no-plot", "--workers", "1"]
+    assert main(argv) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.endswith(
+        "4 ok, 0 failed; 2 computed now, 0 already done, 2 repeating a setting of the design "
+        "(run once)"
+    )
+    assert main(argv) == 0
+    again = capsys.readouterr().out.splitlines()[0]
+    assert again.endswith(
+        "0 computed now, 2 already done, 2 repeating a setting of the design (run once)"
+    )
+    assert len(pd.read_csv(out / "results.csv")) == 4  # a row per setting of the design

@@ -935,12 +935,17 @@ def test_a_run_repeated_in_a_new_study_is_computed_and_stored_once(
     assert len(table) == 80
     assert (table["status"] == "ok").all()
     assert outcome.computed == 4
-    assert outcome.skipped == 76
+    # Repeats, not runs stored before: the folder was new (it said "76 already done").
+    assert (outcome.skipped, outcome.repeated) == (0, 76)
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert (manifest["skipped_as_done"], manifest["repeated_in_design"]) == (0, 76)
     assert table["run_id"].nunique() == 4
     metrics = table.drop(columns=["wall_time_s"]).drop_duplicates()
     assert len(metrics) == 4  # the rows of one run are alike
     again = run_study(study, workers=2, out=tmp_path / "out", progress=False)
     assert again.computed == 0
+    # Now 4 stored before, and the design's 76 repeats of them.
+    assert (again.skipped, again.repeated) == (4, 76)
     pd.testing.assert_frame_equal(
         again.table.drop(columns=TIMING), table.drop(columns=TIMING), check_like=True
     )
@@ -963,7 +968,7 @@ def test_a_chunk_that_repeats_an_earlier_chunk_is_computed_but_not_stored(
     outcome = run_study(study, workers=2, out=tmp_path / "out", progress=False)
     table = outcome.table
     assert len(table) == 2048
-    assert (outcome.computed, outcome.skipped) == (1024, 1024)
+    assert (outcome.computed, outcome.skipped, outcome.repeated) == (1024, 0, 1024)
     assert table["run_id"].nunique() == 1024
     assert len(ResultsStore(tmp_path / "out").load_table()) == 1024
     halves = table.iloc[:1024].reset_index(drop=True), table.iloc[1024:].reset_index(drop=True)

@@ -284,7 +284,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     study = load_study(args.study)
     outcome = run_study(study, workers=args.workers, out=args.out, fresh=args.fresh)
     table = outcome.table
-    print(summary_text(table, study, computed=outcome.computed, skipped=outcome.skipped))
+    print(
+        summary_text(
+            table,
+            study,
+            computed=outcome.computed,
+            skipped=outcome.skipped,
+            repeated=outcome.repeated,
+        )
+    )
     if args.plot:
         from curvtrack.sweep.plots import write_sweep_figures
 

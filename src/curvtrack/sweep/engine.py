@@ -72,8 +72,9 @@ class SweepOutcome:
     results: Any  # the results table, as Arrow (what ``results.parquet`` holds)
     out: Path
     computed: int
-    skipped: int
+    skipped: int  # stored before this call
     interrupted: bool
+    repeated: int = 0  # repeats in the design of a setting met before: run once, not stored again
 
     @functools.cached_property
     def table(self) -> pd.DataFrame:
@@ -404,7 +405,7 @@ def run_study(
     design: dict[str, Any] | None = None
     slow: list[tuple[str, Mapping[str, Any]]] = []
     invalid = 0
-    skipped = [0]  # runs left out as stored already or repeated, as they are met
+    skipped = [0, 0]  # runs left out as stored already, and as repeated, as they are met
     interrupted = False
     batch_size = 1
     try:
@@ -467,7 +468,7 @@ def run_study(
             # The table's columns of stored values (a config comes from the design).
             kept = [c for c in names if c != "config"]
             manifest = functools.partial(
-                _manifest, study, started, arrow, computed, skipped[0], workers, batch_size
+                _manifest, study, started, arrow, computed, skipped, workers, batch_size
             )
             store.write_table(arrow, manifest, stored=kept)
         finally:
@@ -475,7 +476,12 @@ def run_study(
     if interrupted:
         raise KeyboardInterrupt
     return SweepOutcome(
-        results=arrow, out=out, computed=computed, skipped=skipped[0], interrupted=interrupted
+        results=arrow,
+        out=out,
+        computed=computed,
+        skipped=skipped[0],
+        repeated=skipped[1],
+        interrupted=interrupted,
     )
 
 
@@ -499,8 +505,9 @@ def _queue_chunk(
 ) -> int:
     """Queue the new runs of ``chunk``: its fast ones on ``lanes`` (all into ``slow`` when
     None), the others into ``slow``; the invalid ones stored as failed at once (their
-    number is returned). ``skipped[0]`` counts the runs left out, stored already or
-    repeated, as they are met: an interrupted expansion counts only the runs it reached.
+    number is returned). ``skipped`` counts the runs left out, stored already (``[0]``)
+    and repeated in the design (``[1]``), as they are met: an interrupted expansion
+    counts only the runs it reached.
 
     With nothing stored yet, a quick block's runs go to the threads before their run ids
     are made (the ids take about a tenth of a small sweep's time, and are made while the
@@ -509,10 +516,13 @@ def _queue_chunk(
     """
 
     def new(run_id: str) -> bool:
-        if run_id in done or run_id in seen:
-            skipped[0] += 1
+        if run_id in seen:  # met before in the study: a repeat, whether stored or not
+            skipped[1] += 1
             return False
         seen.add(run_id)
+        if run_id in done:
+            skipped[0] += 1
+            return False
         return True
 
     if lanes is not None and not done:
@@ -692,7 +702,7 @@ def _manifest(
     started: datetime,
     table: Any,
     computed: int,
-    skipped: int,
+    skipped: list[int],
     workers: int,
     batch_size: int,
 ) -> dict[str, Any]:
@@ -719,7 +729,8 @@ def _manifest(
         "failed": int(status.get("failed", 0)),
         "pending": int(status.get("pending", 0)),
         "computed_this_call": computed,
-        "skipped_as_done": skipped,
+        "skipped_as_done": skipped[0],
+        "repeated_in_design": skipped[1],
         "workers": workers,
         "batch_size": batch_size,
         "started": started.isoformat(),

@@ -72,7 +72,9 @@ def best_rows(table: pd.DataFrame, metric: str, direction: str, count: int = 5) 
     return ok.sort_values(keys, ascending=order, kind="stable").head(count)
 
 
-def summary_text(table: pd.DataFrame, study: Study, *, computed: int, skipped: int) -> str:
+def summary_text(
+    table: pd.DataFrame, study: Study, *, computed: int, skipped: int, repeated: int = 0
+) -> str:
     """The printed summary: counts, the best settings, the spread of each metric."""
     import pandas as pd
 
@@ -80,7 +82,8 @@ def summary_text(table: pd.DataFrame, study: Study, *, computed: int, skipped: i
     lines = [
         f"study {study.name}: {len(table)} runs ({len(study.points())} settings x "
         f"{len(study.paths)} paths), {int(status.get('ok', 0))} ok, "
-        f"{int(status.get('failed', 0))} failed; {computed} computed now, {skipped} already done",
+        f"{int(status.get('failed', 0))} failed; {computed} computed now, {skipped} already done"
+        + (f", {repeated} repeating a setting of the design (run once)" if repeated else ""),
     ]
     failed = table[table["status"] == "failed"]
     if not failed.empty:

@@ -220,6 +220,13 @@ def test_sampled_design_runs_and_is_reproducible(
         ),
         ("", r"the study file is empty"),
         ("- 1\n- 2\n", r"the top level must be a mapping"),
+        # Its every run failed: "expected an integer, got 50.0".
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: grid}}\n"
+            "parameters: {{tracker.max_steps: {{low: 50, high: 200, num: 4}}}}\n",
+            r"^parameters\.tracker\.max_steps: max_steps takes whole numbers; give the range "
+            r"`int: true`$",
+        ),
         # Checked on every path: with the circle first, the line's runs failed one by one.
         (
             "name: x\nbase: {configs}/paper_table1.yaml\nparameters: {{path.radius: [150, 200]}}\n"

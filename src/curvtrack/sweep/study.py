@@ -49,6 +49,7 @@ from curvtrack.sweep.designs import (
     Design,
     ListDesign,
     Parameter,
+    Range,
     StudyError,
     Value,
     parse_design,
@@ -707,8 +708,20 @@ def _check_keys(study: Study) -> None:
     """Every varied key must exist in a track config: probe it on the base config with
     each path (a key of the tracker section is known without; a path's key, such as a
     circle's radius, may be another path's unknown key)."""
-    from curvtrack.config import TRACKER_KEYS
+    import dataclasses
 
+    from curvtrack.config import TRACKER_KEYS
+    from curvtrack.settings import TrackerSettings
+
+    fields = dataclasses.fields(TrackerSettings)
+    whole = {f"{_TRACKER_PREFIX}{f.name}" for f in fields if f.type in (int, "int")}
+    for p in study.parameters:
+        if isinstance(p, Range) and p.name in whole and not p.integer:
+            # Its every run would fail: a float where a whole number belongs.
+            raise StudyError(
+                f"parameters.{p.name}: {p.name[len(_TRACKER_PREFIX) :]} takes whole numbers; "
+                "give the range `int: true`"
+            )
     for name in study.parameter_names:
         if name.startswith(_TRACKER_PREFIX) and name[len(_TRACKER_PREFIX) :] in TRACKER_KEYS:
             continue

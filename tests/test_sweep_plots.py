@@ -511,7 +511,17 @@ def test_plot_main_effects_draws_the_means(grid_table: pd.DataFrame) -> None:
 
 
 def test_plot_main_effects_without_parameters() -> None:
-    assert isinstance(plot_main_effects([]), Figure)
+    fig = plot_main_effects([])
+    assert [t.get_text() for t in fig.axes[0].texts] == ["no varied parameters"]
+
+
+def test_plot_main_effects_says_when_no_run_is_ok(grid_table: pd.DataFrame) -> None:
+    """A study whose every run failed drew blank axes, with no word of why."""
+    failed = grid_table.assign(status="failed")
+    fig = plot_main_effects(main_effects_data(failed, [POS, TANGENT], metrics=("steps",)))
+    assert [[t.get_text() for t in ax.texts] for ax in fig.axes] == [["no ok runs"]] * 2
+    ok = plot_main_effects(main_effects_data(grid_table, [POS], metrics=("steps",)))
+    assert not ok.axes[0].texts
 
 
 def test_plot_heatmap_draws_the_grid(grid_table: pd.DataFrame) -> None:

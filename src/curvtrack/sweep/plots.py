@@ -335,6 +335,8 @@ def plot_main_effects(data: Sequence[MainEffect]) -> Figure:
         ax = axes[row][col]
         if not effect.labels:
             _note(ax, "no runs")
+        elif not any(effect.count):  # every run at every level failed: say so, not blank
+            _note(ax, "no ok runs")
         ax.vlines(effect.x, effect.minimum, effect.maximum, color="tab:blue", alpha=0.35, lw=3)
         ax.plot(
             effect.x,

@@ -661,6 +661,29 @@ def test_a_journal_cut_off_in_its_last_record_is_refused_before_it_is_written_to
     assert trials["trial"].nunique() >= 3
 
 
+def test_a_storage_inside_a_file_names_the_option(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """It said ``File exists: afile``."""
+    (tmp_path / "afile").write_text("")
+    study = tuned(write_study, "tune: {{trials: 1}}\n")
+    journal = tmp_path / "afile" / "j.journal"
+    argv = [
+        "tune",
+        str(study),
+        "--out",
+        str(tmp_path / "o"),
+        "--no-plot",
+        "--storage",
+        str(journal),
+    ]
+    assert main(argv) == 2
+    assert capsys.readouterr().err == (
+        f"curvtrack: error: --storage: {str(journal)!r} is inside {str(tmp_path / 'afile')!r}, "
+        "a file; name a journal file in a folder\n"
+    )
+
+
 @pytest.mark.parametrize(("storage", "what"), [("", "no name"), ("{tmp}", "a folder")])
 def test_a_storage_that_is_no_file_name_is_refused(
     write_study: Callable[..., Path],

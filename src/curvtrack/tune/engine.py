@@ -82,6 +82,12 @@ def open_storage(storage: str | None, out: Path) -> Any:
         raise StudyError(
             f"--storage: must be a journal file or a database URL, but got {storage!r} ({what})"
         )
+    for part in path.parents:
+        if part.exists() and not part.is_dir():
+            raise StudyError(
+                f"--storage: {str(path)!r} is inside {str(part)!r}, a file; name a journal file "
+                "in a folder"
+            )
     path.parent.mkdir(parents=True, exist_ok=True)
     _check_journal_end(path)
     _check_stale_lock(path)

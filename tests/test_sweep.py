@@ -371,3 +371,18 @@ def test_the_command_line_reports_a_lost_worker_in_one_line_with_status_1(
     monkeypatch.setattr(engine, "run_study", lost)
     assert main(["sweep", str(grid_study)]) == 1  # not the input's fault: not 2
     assert capsys.readouterr().err == "curvtrack: error: a worker process ended abruptly\n"
+
+
+def test_a_sweep_worker_leaves_ctrl_c_to_its_parent(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A terminal's Ctrl-C reaches the workers too, and each printed a traceback of its own
+    (interrupted loading the compiled loop, or waiting for a batch); the parent stores what
+    is done and stops the pool."""
+    import signal
+
+    monkeypatch.setattr(worker_module, "watch_parent", lambda parent: None)
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        worker_module.start_worker(os.getpid(), engine="reference")
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)

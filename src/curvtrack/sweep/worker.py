@@ -208,7 +208,14 @@ def watch_parent(parent: int, interval: float = 0.5) -> None:
 
 def start_worker(parent: int, engine: str = "fast") -> None:
     """Worker initializer: :func:`watch_parent`, then load what a batch needs (the fast
-    engine's compiled loop), so that a pool starts while the parent expands its study."""
+    engine's compiled loop), so that a pool starts while the parent expands its study.
+
+    Ctrl-C is the parent's: it stores what is done and stops the pool, whose workers end
+    after the batch in hand (a fraction of a second). Interrupted themselves, each printed
+    a traceback of its own."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_parent(parent)
     if engine == "fast":
         # A batch meets the same error, if any, and reports it.

@@ -826,6 +826,9 @@ def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # A shell running this suite in the background ignores SIGINT, and children inherit
+        # that (the tuning then ran on to its 20,000 trials); a user's terminal does not.
+        preexec_fn=_default_sigint,
     )
     parts = out / "trial_store" / "parts"
     deadline = time.monotonic() + 120
@@ -1083,3 +1086,9 @@ def test_an_interrupt_before_any_trial_is_told_leaves_a_trials_table_with_its_he
     assert list(trials.columns[:3]) == ["trial", "path", "tracker.position_error_limit"]
     assert {"run_id", "status", "steps", "max_position_error"} <= set(trials.columns)
     assert pd.read_parquet(tmp_path / "o" / "trials.parquet").empty
+
+
+def _default_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

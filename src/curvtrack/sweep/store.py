@@ -363,15 +363,16 @@ def _read_part(file: Path, wanted: list[str] | None) -> Any:
     import pyarrow.parquet as pq
 
     try:
-        schema = pq.read_schema(file)
-        problem = stored_table_problem(schema)
-        missing = [c for c in wanted or () if c not in schema.names]
-        if problem is None and missing:
-            problem = f"no column {missing[0]!r}"
-        if problem is None:
-            columns = None if wanted is None else list(dict.fromkeys([*wanted, "status"]))
-            table = pq.read_table(file, columns=columns)
-            problem = stored_table_problem(schema, table["status"])
+        with pq.ParquetFile(file) as part:  # opened once: its schema, then its columns
+            schema = part.schema_arrow
+            problem = stored_table_problem(schema)
+            missing = [c for c in wanted or () if c not in schema.names]
+            if problem is None and missing:
+                problem = f"no column {missing[0]!r}"
+            if problem is None:
+                columns = None if wanted is None else list(dict.fromkeys([*wanted, "status"]))
+                table = part.read(columns=columns)
+                problem = stored_table_problem(schema, table["status"])
     except (OSError, pa.ArrowInvalid) as exc:
         problem = " ".join(str(exc).split())
     if problem is not None:

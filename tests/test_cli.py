@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import subprocess
 import sys
@@ -15,7 +16,7 @@ import pytest
 import yaml
 
 from curvtrack import __version__
-from curvtrack.cli import main
+from curvtrack.cli import build_parser, main
 from curvtrack.config import load_track_config, packaged_config, run_track
 from curvtrack.reproduce import NOT_REPORTED, PAPER_CONFIGS, PAPER_FIGURES
 
@@ -339,6 +340,19 @@ def test_usage_errors_return_2(argv: list[str], capsys: pytest.CaptureFixture[st
     assert "Traceback" not in err
     assert err.count("\n") == 1
     assert err.startswith("curvtrack: error: ")
+
+
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_workers_are_bounded_by_the_cpus_this_process_may_use(
+    command: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    assert build_parser().parse_args([command, "s.yaml", "--workers", "16"]).workers == 16
+    assert main([command, "s.yaml", "--workers", "17"]) == 2
+    assert capsys.readouterr().err == (
+        "curvtrack: error: argument --workers: must be at most 16 (8 for each of the 2 CPUs "
+        f"this process may use), but got 17 (see `curvtrack {command} --help`)\n"
+    )
 
 
 @pytest.mark.parametrize(

@@ -315,6 +315,21 @@ def test_run_study_and_study_from_dict_name_an_argument_of_the_wrong_kind(tmp_pa
         TypeError, match=r"^`workers` must be a whole number, but got workers='2'\.$"
     ):
         run_study(study, workers="2", out=tmp_path / "o")  # type: ignore[arg-type]
+    assert not (tmp_path / "o").exists()
+
+
+def test_run_study_refuses_more_workers_than_eight_a_cpu(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2})
+    study = load_study(REPO / "studies" / "limits_grid.yaml")
+    with pytest.raises(
+        ValueError,
+        match=r"^`workers <= 24` must hold \(8 for each of the 3 CPUs this process may use\), "
+        r"but got workers=25\.$",
+    ):
+        run_study(study, workers=25, out=tmp_path / "o")
+    assert not (tmp_path / "o").exists()
 
 
 def _die_on_the_second_batch(batch: list[tuple[str, Any]]) -> list[dict[str, Any]]:

@@ -961,6 +961,12 @@ def test_ctrl_c_while_trials_are_asked_or_told_leaves_none_running(
         ({"trials": 0}, ValueError, r"^`trials >= 1` must hold, but got trials=0\.$"),
         ({"trials": 1.5}, TypeError, r"^`trials` must be a whole number, but got trials=1\.5\.$"),
         ({"workers": 0}, ValueError, r"^`workers >= 1` must hold, but got workers=0\.$"),
+        (
+            {"workers": 17},
+            ValueError,
+            r"^`workers <= 16` must hold \(8 for each of the 2 CPUs this process may use\), "
+            r"but got workers=17\.$",
+        ),
     ],
 )
 def test_tune_names_a_bad_argument_before_making_its_folder(
@@ -969,11 +975,29 @@ def test_tune_names_a_bad_argument_before_making_its_folder(
     message: str,
     write_study: Callable[..., Path],
     tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
     study = tuned(write_study, "tune: {{trials: 2}}\n")
     with pytest.raises(error, match=message):
         tune(study, out=tmp_path / "o", plot=False, **kwargs)  # type: ignore[arg-type]
     assert not (tmp_path / "o").exists()
+
+
+def test_workers_beyond_the_trials_start_no_processes(
+    write_study: Callable[..., Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """One trial with two workers is one trial here: a second process would have none."""
+    from curvtrack.tune import engine
+
+    def no_pool(method: str) -> None:
+        raise AssertionError(f"a {method} pool was started for one trial")
+
+    monkeypatch.setattr(engine, "get_context", no_pool)
+    study = tuned(write_study, "tune: {{trials: 1}}\n")
+    outcome = tune(study, out=tmp_path / "o", workers=2, plot=False)
+    assert outcome.told == 1
+    assert list(outcome.per_trial["trial"]) == [0]
 
 
 def test_a_parameter_of_numbers_and_texts_resumes_over_parts_of_either_type(

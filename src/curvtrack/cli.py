@@ -94,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--workers",
         metavar="N",
-        type=_positive_int,
+        type=_workers,
         default=None,
         help="threads for the runs that vary tracker values only, worker processes for the "
         "others (default: all cores; 1 runs serially)",
@@ -180,7 +180,7 @@ def _add_tune_options(
         + ")",
     )
     parser.add_argument(
-        "--workers", metavar="N", type=_positive_int, default=1, help="processes (default: 1)"
+        "--workers", metavar="N", type=_workers, default=1, help="processes (default: 1)"
     )
     parser.add_argument(
         "--storage",
@@ -211,6 +211,17 @@ def _add_out_and_plot(parser: argparse.ArgumentParser, default_out: str, figures
         default=True,
         help=f"write {figures} (default: yes)",
     )
+
+
+def _workers(text: str) -> int:
+    from curvtrack._cpus import limit_reason, max_workers
+
+    value = _positive_int(text)
+    if value > max_workers():
+        raise argparse.ArgumentTypeError(
+            f"must be at most {max_workers()} ({limit_reason()}), but got {value}"
+        )
+    return value
 
 
 def _positive_int(text: str) -> int:

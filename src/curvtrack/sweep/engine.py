@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from curvtrack import __version__
+from curvtrack._cpus import available_cpus, require_workers
 from curvtrack.sweep.designs import WorkerLost
 from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore, column_array, table_frame
@@ -59,10 +60,8 @@ _INT_METRICS = ("steps", "corrections", "corrections_lambda", "corrections_mu", 
 
 
 def default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        return os.cpu_count() or 1
+    """Workers of a sweep by default: one for each CPU this process may use."""
+    return available_cpus()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -309,7 +308,7 @@ def _pool(workers: int, engine: str) -> ProcessPoolExecutor:
 def start_pool(workers: int | None = None, engine: str = "fast") -> float:
     """Start (or keep) the pool a sweep with ``workers`` would use and wait until every
     worker is ready; return the seconds that took (for the benchmark)."""
-    workers = default_workers() if workers is None else workers
+    workers = default_workers() if workers is None else require_workers(workers)
     start = time.perf_counter()
     _pool(workers, engine)
     wait(_READY[(workers, engine)])
@@ -364,14 +363,10 @@ def run_study(
         raise TypeError(f"`study` must be a Study (see load_study), but got {study!r}.")
     if engine not in ENGINES:
         raise ValueError(f"`engine` must be one of {ENGINES}, but got {engine!r}.")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
-        raise TypeError(f"`workers` must be a whole number, but got {workers=}.")
     fast_lane = engine == "fast" and runner is run_batch
     if runner is run_batch:
         runner = functools.partial(run_batch, engine=engine)
-    workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise ValueError(f"`workers >= 1` must hold, but got {workers=}.")
+    workers = default_workers() if workers is None else require_workers(workers)
     out = Path("runs") / study.name if out is None else Path(out)
     total = len(study.points()) * len(study.paths)  # a design too large fails here
     store = ResultsStore(out)

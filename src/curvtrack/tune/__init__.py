@@ -29,18 +29,19 @@ def tune(
     progress: bool = False,
 ) -> TuneOutcome:
     """Run (or resume) the tuning of ``study``; write its outputs into ``out``."""
+    from curvtrack._cpus import require_workers
+    from curvtrack._numbers import is_whole_number
     from curvtrack.sweep.study import Study, load_study
     from curvtrack.tune.engine import Tuner, run_workers
     from curvtrack.tune.report import collect, write_outputs
 
     # Checked before the study's folders are made.
-    for key, value in (("trials", trials), ("workers", workers)):
-        if value is None:
-            continue
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise TypeError(f"`{key}` must be a whole number, but got {key}={value!r}.")
-        if value < 1:
-            raise ValueError(f"`{key} >= 1` must hold, but got {key}={value!r}.")
+    if trials is not None:
+        if not is_whole_number(trials):
+            raise TypeError(f"`trials` must be a whole number, but got {trials=!r}.")
+        if trials < 1:
+            raise ValueError(f"`trials >= 1` must hold, but got {trials=!r}.")
+    workers = require_workers(workers)
     if not isinstance(study, Study):
         study = load_study(study)
     folder = Path("runs") / study.name if out is None else Path(out)

@@ -518,6 +518,8 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
     """Run ``trials`` trials: with ``tuner`` here when ``workers`` is 1, else in that many
     processes that share its storage. Each worker's sampler is seeded apart, so they do not
     propose alike."""
+    # A worker with no trial to run would only start an interpreter.
+    workers = min(workers, trials)
     if workers == 1:
         return tuner.run(trials, progress=progress)
     shares = [trials // workers + (1 if k < trials % workers else 0) for k in range(workers)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -552,6 +553,65 @@ def _interrupt_kill_resume(
     assert manifest["computed_this_call"] + manifest["skipped_as_done"] == runs
     assert set(ids) <= set(table["run_id"])
     assert yaml.safe_load(study.read_text())["name"] == manifest["study"]
+
+
+def _worker_processes(pid: int) -> list[str]:
+    """The multiprocessing workers among the children of process ``pid``."""
+    try:
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:  # the process ended
+        return []
+    found = []
+    for child in children:
+        with contextlib.suppress(OSError):  # a child that ended meanwhile
+            if b"--multiprocessing-fork" in Path(f"/proc/{child}/cmdline").read_bytes():
+                found.append(child)
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux's /proc")
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["sweep", "{study}", "--no-plot"],
+        ["tune", str(REPO / "studies" / "tune_paper_10mm.yaml"), "--workers", "2"],
+    ],
+    ids=["sweep", "tune"],
+)
+def test_ctrl_c_while_the_workers_start_prints_one_line(
+    command: list[str], write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """Ctrl-C reaches every process of the terminal's group. Workers still importing
+    (before their initializer ignores it) each printed a KeyboardInterrupt traceback."""
+    study = write_study(
+        "name: slow\n"
+        "base: {configs}/paper_table1.yaml\n"
+        "design: {{type: random, samples: 4000, seed: 1}}\n"
+        "parameters: {{mechanism.l1: {{low: 480.0, high: 520.0}}}}\n"
+    )
+    argv = [a.replace("{study}", str(study)) for a in command]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "curvtrack", *argv, "--out", str(tmp_path / "o")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "CURVTRACK_POOL_STARTUP_S": "0"},
+        start_new_session=True,  # a process group of its own, as a terminal's job
+        preexec_fn=_default_sigint,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while len(_worker_processes(proc.pid)) < 2:
+            assert proc.poll() is None, proc.communicate()[1]
+            assert time.monotonic() < deadline, "the workers did not start"
+            time.sleep(0.005)
+        time.sleep(0.2)  # the workers import numpy and the engine for about a second
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert (proc.returncode, err.decode()) == (130, "curvtrack: interrupted\n")
 
 
 def test_a_folder_swept_again_keeps_no_figure_of_the_sweep_before(

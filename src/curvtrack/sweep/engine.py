@@ -39,6 +39,7 @@ from curvtrack.sweep.study import METRICS, Expansion, QuickRuns, Study, load_stu
 from curvtrack.sweep.worker import (
     ENGINES,
     cached_fast_setup,
+    children_ignore_sigint,
     ready,
     run_batch,
     run_one,
@@ -299,8 +300,9 @@ def _pool(workers: int, engine: str) -> ProcessPoolExecutor:
         initializer=start_worker,
         initargs=(os.getpid(), engine),
     )
-    # Start every worker now, while the study expands.
-    _READY[key] = [executor.submit(ready) for _ in range(workers)]
+    # Start every worker now, while the study expands (the first submit starts them all).
+    with children_ignore_sigint():
+        _READY[key] = [executor.submit(ready) for _ in range(workers)]
     _POOL[key] = executor
     return executor
 

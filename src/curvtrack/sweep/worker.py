@@ -11,7 +11,7 @@ import math
 import os
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from curvtrack.config import config_from_dict, config_text, file_stamp, run_track
@@ -19,6 +19,7 @@ from curvtrack.config import config_from_dict, config_text, file_stamp, run_trac
 __all__ = [
     "ENGINES",
     "cached_fast_setup",
+    "children_ignore_sigint",
     "fast_setup",
     "run_batch",
     "run_one",
@@ -206,13 +207,36 @@ def watch_parent(parent: int, interval: float = 0.5) -> None:
     threading.Thread(target=watch, name="curvtrack-watch-parent", daemon=True).start()
 
 
+@contextlib.contextmanager
+def children_ignore_sigint() -> Iterator[None]:
+    """Worker processes started inside ignore Ctrl-C from their first instruction.
+
+    Their initializers ignore it too, but only after a second of imports, and a Ctrl-C
+    then printed a traceback from each of them. An ignored signal is the one disposition a
+    new process keeps through ``exec``, so this process ignores it while it starts them:
+    a Ctrl-C in those few milliseconds is lost; one after them is its own, as always.
+    """
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may set a handler, and only it receives Ctrl-C
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        # None: a handler set outside Python, which cannot be put back; Python's own takes
+        # its place rather than leave Ctrl-C ignored.
+        signal.signal(signal.SIGINT, signal.default_int_handler if previous is None else previous)
+
+
 def start_worker(parent: int, engine: str = "fast") -> None:
     """Worker initializer: :func:`watch_parent`, then load what a batch needs (the fast
     engine's compiled loop), so that a pool starts while the parent expands its study.
 
     Ctrl-C is the parent's: it stores what is done and stops the pool, whose workers end
     after the batch in hand (a fraction of a second). Interrupted themselves, each printed
-    a traceback of its own."""
+    a traceback of its own (see also :func:`children_ignore_sigint`)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -27,7 +27,7 @@ from curvtrack.config import ConfigError, config_from_dict
 from curvtrack.sweep.designs import Categorical, Parameter, Range, StudyError
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import Study, run_id_of
-from curvtrack.sweep.worker import run_batch
+from curvtrack.sweep.worker import children_ignore_sigint, run_batch
 from curvtrack.tune.samplers import make_sampler
 from curvtrack.tune.spec import MAX_SAMPLER_SEED, Aggregate, TuneSpec, parse_tune
 
@@ -527,7 +527,9 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
     study, out, storage = tuner.study, tuner.out, tuner.storage_arg
     ctx = get_context("spawn")
     stop = ctx.Event()
-    with ctx.Pool(workers, initializer=_start_worker, initargs=(stop, os.getpid())) as pool:
+    with children_ignore_sigint():
+        pool = ctx.Pool(workers, initializer=_start_worker, initargs=(stop, os.getpid()))
+    with pool:
         results = [
             pool.apply_async(_worker, (study, out, storage, share, k))
             for k, share in enumerate(shares)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 from curvtrack.reproduce import reproduce, reproduction_markdown
 
 REPO = Path(__file__).resolve().parents[1]
@@ -40,3 +42,31 @@ def test_figures_in_readme_are_written_by_the_main_job() -> None:
     for figure in figures:
         assert figure.startswith(main_job_out + "/"), figure
         assert (REPO / figure).is_file(), figure
+
+
+def test_the_speed_ratios_the_readme_quotes_are_those_at_the_paper_pose() -> None:
+    """The README's example: its tangent and curvature are the paper's path at its start,
+    and the ratios its comment quotes are what the call returns (to the digits shown)."""
+    import math
+
+    import curvtrack
+    from curvtrack.config import build_run, load_track_config, packaged_config
+
+    found = re.search(
+        r"points ([\d.]+) deg from x, its curvature ([\d.e-]+) /mm\.\n.*\n"
+        r"(curvtrack\.speed_ratios\(.*\))\n"
+        r"# n = (\S+), n' = (\S+) \(.*\), m = (\S+), m' = (\S+)\n",
+        README,
+    )
+    assert found is not None
+    angle, kappa, call, *quoted = found.groups()
+    setup = build_run(load_track_config(packaged_config("paper_table1")))
+    start = setup.path.at(setup.path.u_start)
+    assert math.degrees(math.atan2(start.ty, start.tx)) == pytest.approx(float(angle), abs=0.005)
+    assert start.curvature == pytest.approx(float(kappa), rel=0.005)
+    assert f", {kappa})" in call
+    t = (math.cos(math.radians(float(angle))), math.sin(math.radians(float(angle))))
+    got = curvtrack.speed_ratios(500.0, 500.0, math.radians(-10), math.radians(20), t, float(kappa))
+    for text, value in zip(quoted, (got.n, got.n_prime, got.m, got.m_prime), strict=True):
+        decimals = len(text.split(".")[1])
+        assert f"{value:.{decimals}f}" == text

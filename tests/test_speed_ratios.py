@@ -103,11 +103,17 @@ def test_paper_initial_pose_by_hand() -> None:
     By hand: y'(984.81) = -2.890843, so t = (-1, 2.890843)/3.05891. In the canonical frame
     C = (-171.010, 469.846) and t = (-0.873924, -0.486054), so
     y_p = 469.846 - 171.010 * 0.873924 / 0.486054 = 162.37 mm and n = -662.37/162.37 = -4.079.
+    y''(984.81) = -0.0058889; travelled towards -x the path turns left, so its curvature is
+    0.0058889 / 3.05891^3 = 2.0574e-4 /mm.
     """
     x = 500.0 * 2 * math.cos(math.radians(10.0))
     slope = -3e-6 * x * x + 2e-5 * x - 1e-3
     t = np.array([-1.0, -slope]) / math.hypot(1.0, slope)
-    got = curvtrack.speed_ratios(500.0, 500.0, math.radians(-10.0), math.radians(20.0), t, 1.9e-4)
+    curvature = -(-6e-6 * x + 2e-5) / (1.0 + slope * slope) ** 1.5
+    assert curvature == pytest.approx(2.0574e-4, rel=1e-4)
+    got = curvtrack.speed_ratios(
+        500.0, 500.0, math.radians(-10.0), math.radians(20.0), t, curvature
+    )
     assert got.y_p == pytest.approx(162.37, abs=0.01)
     assert got.n == pytest.approx(-4.079, abs=1e-3)
     # lambda is near a dwell: the second-order ratio with lambda driving is over the

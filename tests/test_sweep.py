@@ -182,6 +182,12 @@ def test_sampled_design_runs_and_is_reproducible(
             r"valid keys: .*position_error_limit",
         ),
         (
+            # A list design's run gives the key: the message points there, not to parameters.
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{tracker.theta_gain: 0.5}}\n    - {{mechanism.l3: 1}}\n",
+            r"^design\.runs\[1\]\.mechanism\.l3: mechanism: unknown key 'l3'",
+        ),
+        (
             "name: x\nbase: {configs}/paper_table1.yaml\n"
             "parameters:\n  tracker.theta_gain: {{low: 2, high: 1, num: 2}}\n",
             r"parameters\.tracker\.theta_gain: `low <= high` must hold",

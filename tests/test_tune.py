@@ -524,6 +524,35 @@ def test_bad_sampler_options_are_one_line_errors_before_any_trial(
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.parametrize(
+    ("sampler", "message"),
+    [
+        # Optuna checks these only in its model, after the startup trials: in the tuning,
+        # a traceback with the trial being asked left running in the storage.
+        (
+            "{{type: tpe, gamma: 5, n_startup_trials: 2}}",
+            r"^tune\.sampler: tpe with the options \{'gamma': 5, 'n_startup_trials': 2\} fails "
+            r"on trial 3 of a rehearsal in memory, before any run: TypeError: 'int' object is "
+            r"not callable$",
+        ),
+        (
+            "{{type: tpe, n_ei_candidates: -3, n_startup_trials: 2}}",
+            r"on trial 3 of a rehearsal .*: ValueError: negative dimensions are not allowed$",
+        ),
+        ("{{type: cmaes, x0: 5}}", r"^tune\.sampler: cmaes with the options \{'x0': 5\} fails"),
+        ("{{type: cmaes, popsize: 0}}", r": AssertionError: popsize must be non-zero positive"),
+    ],
+)
+def test_options_a_sampler_fails_on_later_are_found_before_any_trial(
+    sampler: str, message: str, write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    study = tuned(write_study, f"tune: {{{{sampler: {sampler}, trials: 4, batch: 2}}}}\n")
+    with pytest.raises(StudyError, match=message) as info:
+        tune(study, out=tmp_path / "o", plot=False)
+    assert "\n" not in str(info.value)
+    assert not (tmp_path / "o").exists()  # no storage made, no trial left running
+
+
 def test_sampler_defaults_and_options_reach_optuna() -> None:
     from curvtrack.tune.samplers import make_sampler
 
@@ -933,7 +962,7 @@ def test_ctrl_c_while_trials_are_asked_or_told_leaves_none_running(
     calls = {"n": 0}
 
     def interrupted(self, *args, **kwargs):  # type: ignore[no-untyped-def]
-        calls["n"] += 1
+        calls["n"] += self.study_name == "t"  # not the sampler's rehearsal in memory
         if calls["n"] == 10:  # the second of the third batch's four
             signal.raise_signal(signal.SIGINT)
         return real(self, *args, **kwargs)

@@ -82,7 +82,8 @@ PAPER_FIGURES: dict[str, PaperFigures] = {
         calculations_lambda=None,
         max_position_error=3.8,
         overshoot_pct=26.7,
-        note="overshoot 26.7 % derived from the reported 3.8 mm; 12 is the reported corrections",
+        note="overshoot 26.7 % derived from the reported 3.8 mm; 12 is the reported corrections "
+        "(13 speed-ratio calculations if they leave out the start's)",
     ),
 }
 PAPER_CONFIGS: tuple[str, ...] = tuple(PAPER_FIGURES)

@@ -704,6 +704,15 @@ def _probe(study: Study, name: str) -> Value:
     return next(p for p in study.points() if name in p)[name]
 
 
+def _key_place(study: Study, name: str) -> str:
+    """Where the study file gives the varied key ``name``: its ``parameters``, or the first
+    run of a list design that sets it."""
+    if any(p.name == name for p in study.parameters):
+        return f"parameters.{name}"
+    first = next(k for k, point in enumerate(study.points()) if name in point)
+    return f"design.runs[{first}].{name}"
+
+
 def _check_keys(study: Study) -> None:
     """Every varied key must exist in a track config: probe it on the base config with
     each path (a key of the tracker section is known without; a path's key, such as a
@@ -733,4 +742,4 @@ def _check_keys(study: Study) -> None:
                 message = str(exc)
                 if "unknown key" in message or "not a valid" in message:
                     on = f" (on path {path_name!r})" if len(study.paths) > 1 else ""
-                    raise StudyError(f"parameters.{name}{on}: {message}") from None
+                    raise StudyError(f"{_key_place(study, name)}{on}: {message}") from None

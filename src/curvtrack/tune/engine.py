@@ -28,7 +28,7 @@ from curvtrack.sweep.designs import Categorical, Parameter, Range, StudyError
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import Study, run_id_of
 from curvtrack.sweep.worker import children_ignore_sigint, run_batch
-from curvtrack.tune.samplers import make_sampler
+from curvtrack.tune.samplers import make_sampler, rehearse
 from curvtrack.tune.spec import MAX_SAMPLER_SEED, Aggregate, TuneSpec, parse_tune
 
 if TYPE_CHECKING:
@@ -154,7 +154,11 @@ class TrialRecord:
 class Tuner:
     """Runs the trials of one tuned study (in this process; see :func:`run_workers`)."""
 
-    def __init__(self, study: Study, *, out: Path, storage: str | None = None) -> None:
+    def __init__(
+        self, study: Study, *, out: Path, storage: str | None = None, rehearse: bool = True
+    ) -> None:
+        """``rehearse``: try the sampler's options first (:meth:`rehearse_sampler`); a
+        worker of :func:`run_workers` need not, its parent did."""
         if study.tune is None:
             raise StudyError(f"{study.name}: the study has no `tune` section")
         self.study = study
@@ -165,6 +169,8 @@ class Tuner:
         if not self.dists:
             raise StudyError("parameters: tuning needs at least one parameter to vary")
         self._check_reach()
+        if rehearse:
+            self.rehearse_sampler()
         self.store = ResultsStore(out / "trial_store")
         self._cache: dict[str, dict[str, Any]] = {}
         stored = self.store.load()
@@ -273,6 +279,16 @@ class Tuner:
         return TrialRecord(values=values, violations=violations, metrics=metrics, rows=rows)
 
     # -- the Optuna loop ----------------------------------------------------------------------
+    @property
+    def directions(self) -> list[Literal["minimize", "maximize"]]:
+        return [
+            "minimize" if o.direction == "minimize" else "maximize" for o in self.spec.objectives
+        ]
+
+    def rehearse_sampler(self) -> None:
+        """The sampler's options tried on a study in memory (see :func:`.samplers.rehearse`)."""
+        rehearse(self.spec.sampler, self.dists, self.directions, len(self.spec.constraints))
+
     def optuna_study(self, seed_offset: int = 0) -> optuna.Study:
         import optuna
         from sqlalchemy.exc import SQLAlchemyError  # Optuna's RDB storage raises these
@@ -285,16 +301,13 @@ class Tuner:
             # Within Optuna's 32-bit seeds, whatever the study's seed.
             seed = (sampler_spec.seed + seed_offset) % (MAX_SAMPLER_SEED + 1)
             sampler_spec = replace(sampler_spec, seed=seed)
-        directions: list[Literal["minimize", "maximize"]] = [
-            "minimize" if o.direction == "minimize" else "maximize" for o in self.spec.objectives
-        ]
         sampler = make_sampler(sampler_spec)
         try:
             study = optuna.create_study(
                 storage=open_storage(self.storage_arg, self.out),
                 sampler=sampler,
                 study_name=self.study.name,
-                directions=directions,
+                directions=self.directions,
                 load_if_exists=True,
             )
         except StudyError:
@@ -318,6 +331,7 @@ class Tuner:
                 f"--storage: cannot open {where!r} as an Optuna storage: {message}"
             ) from None
         stored = [d.name.lower() for d in study.directions]
+        directions = self.directions
         if stored != directions:
             raise StudyError(
                 f"tune.objectives: the stored study {self.study.name!r} has directions "
@@ -511,7 +525,8 @@ def _start_worker(stop: Any, parent: int) -> None:
 
 def _worker(study: Study, out: Path, storage: str | None, trials: int, seed_offset: int) -> int:
     stop = _WORKER_STOP.is_set if _WORKER_STOP is not None else None
-    return Tuner(study, out=out, storage=storage).run(trials, seed_offset=seed_offset, stop=stop)
+    tuner = Tuner(study, out=out, storage=storage, rehearse=False)
+    return tuner.run(trials, seed_offset=seed_offset, stop=stop)
 
 
 def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> int:

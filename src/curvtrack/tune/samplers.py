@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import inspect
 import warnings
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Literal
 
 from curvtrack.sweep.designs import StudyError
 from curvtrack.tune.spec import SamplerSpec
@@ -12,7 +13,7 @@ from curvtrack.tune.spec import SamplerSpec
 if TYPE_CHECKING:
     import optuna
 
-__all__ = ["make_sampler"]
+__all__ = ["make_sampler", "rehearse"]
 
 #: Each sampler type's class in ``optuna.samplers`` and the options curvtrack sets unless
 #: the study does.
@@ -84,3 +85,59 @@ def make_sampler(spec: SamplerSpec) -> optuna.samplers.BaseSampler:
             message = " ".join(str(exc).split())
             raise StudyError(f"tune.sampler: bad option for {spec.type}: {message}") from None
     return sampler
+
+
+#: Trials of a rehearsal past a sampler's startup trials (its random ones): its model then
+#: proposes twice. At most this many in all, whatever the startup count.
+_REHEARSAL_MODEL_TRIALS = 2
+_REHEARSAL_MAX_TRIALS = 40
+#: The startup trials of the samplers that have them, unless a study sets
+#: ``n_startup_trials`` (TPE's and GP's default).
+_DEFAULT_STARTUP_TRIALS = 10
+
+
+def rehearse(
+    spec: SamplerSpec,
+    distributions: Mapping[str, Any],
+    directions: Sequence[Literal["minimize", "maximize"]],
+    constraints: int,
+) -> None:
+    """Run the sampler of ``spec`` on a study in memory, with made-up values, past its
+    startup trials; an option it fails on is a one-line error here.
+
+    Optuna checks some options only when it first uses them, in the sampler's model: a
+    TPE ``gamma`` that is no function, a CMA-ES ``x0`` that is no mapping or a
+    ``popsize`` of 0. In the real study that was a traceback in the middle of the tuning,
+    with the trial being asked left running in the storage. Costs a few tens of
+    milliseconds for TPE (the tracker is not run).
+    """
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # no word of the study in memory
+    startup = (spec.options or {}).get("n_startup_trials", _DEFAULT_STARTUP_TRIALS)
+    if isinstance(startup, bool) or not isinstance(startup, int):
+        startup = _DEFAULT_STARTUP_TRIALS  # _check_options names the bad type
+    trials = min(max(startup, 0) + _REHEARSAL_MODEL_TRIALS, _REHEARSAL_MAX_TRIALS)
+    with warnings.catch_warnings():
+        # The real sampler gives its warnings (a deprecated option, constraints a sampler
+        # does not use) once; the rehearsal's would repeat them.
+        warnings.simplefilter("ignore")
+        sampler = make_sampler(spec)
+        study = optuna.create_study(
+            storage=optuna.storages.InMemoryStorage(), sampler=sampler, directions=directions
+        )
+        try:
+            for k in range(trials):
+                trial = study.ask(fixed_distributions=dict(distributions))
+                for c in range(constraints):
+                    trial.set_constraint(f"c{c}", (-1.0) ** (k + c))  # feasible or not
+                # Values that differ, so that a model has an order to learn.
+                study.tell(trial, [float((7 * k + 3 * d) % 11) for d in range(len(directions))])
+        except (KeyboardInterrupt, StudyError):
+            raise
+        except Exception as exc:  # any error of Optuna's sampler: reported, not hidden
+            message = " ".join(f"{type(exc).__name__}: {exc}".split())
+            raise StudyError(
+                f"tune.sampler: {spec.type} with the options {dict(spec.options or {})} fails "
+                f"on trial {k + 1} of a rehearsal in memory, before any run: {message}"
+            ) from None

@@ -524,6 +524,11 @@ def test_read_waypoints_csv(tmp_path: Path) -> None:
         # Decimal commas: read as x=1, y=5 the row would be wrong silently.
         ("x,y\n1,5,2,5\n3,0,4,0\n", r"w\.csv', row 1: 4 cells, but the header names 2 columns"),
         ("x,y\n1,2\n3,1_0\n", r"w\.csv', row 2: y must be a number, but got '1_0'\."),
+        # Past the csv module's limit of a cell (131,072 characters): its own error.
+        (
+            "x,y\n1,2\n3," + "4" * 200_000 + "\n",
+            r"w\.csv' cannot be read as CSV: field larger than field limit \(131072\)\.$",
+        ),
     ],
 )
 def test_read_waypoints_csv_errors(tmp_path: Path, text: str, match: str) -> None:

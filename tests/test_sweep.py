@@ -187,6 +187,12 @@ def test_sampled_design_runs_and_is_reproducible(
             "    - {{tracker.theta_gain: 0.5}}\n    - {{mechanism.l3: 1}}\n",
             r"^design\.runs\[1\]\.mechanism\.l3: mechanism: unknown key 'l3'",
         ),
+        # Not a mapping, though empty or false: it ran the base alone without a word.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\nparameters: []\n",
+            r"^parameters: must be a mapping of dotted keys, but got \[\]$",
+        ),
+        ("name: x\nbase: {configs}/paper_table1.yaml\nparameters: false\n", r"but got False$"),
         (
             "name: x\nbase: {configs}/paper_table1.yaml\n"
             "parameters:\n  tracker.theta_gain: {{low: 2, high: 1, num: 2}}\n",

@@ -50,7 +50,7 @@ def test_sweep_writes_the_table_figures_and_summary(
     out = tmp_path / "out"
     assert main(["sweep", str(small_study), "--out", str(out), "--workers", "1"]) == 0
     printed = capsys.readouterr().out
-    assert "study small: 6 runs (6 settings x 1 paths), 6 ok, 0 failed" in printed
+    assert "study small: 6 runs (6 settings x 1 path), 6 ok, 0 failed" in printed
     assert "best settings by steps (minimize):" in printed
     assert "spread over ok runs:" in printed
     table = pd.read_parquet(out / "results.parquet")
@@ -235,7 +235,7 @@ def test_a_base_setting_that_cannot_run_is_left_out_of_the_overlay_with_a_note(
     out = tmp_path / "out"
     assert main(["sweep", str(study), "--out", str(out), "--workers", "1"]) == 0
     printed = capsys.readouterr().out.splitlines()
-    assert "study longer_arm: 2 runs (2 settings x 1 paths), 1 ok, 1 failed" in printed[0]
+    assert "study longer_arm: 2 runs (2 settings x 1 path), 1 ok, 1 failed" in printed[0]
     note = next(line for line in printed if "left out" in line)
     assert note.startswith(
         "fig_overlay.png: base settings left out: path: the path starts at (1300, 0) mm"

@@ -318,8 +318,8 @@ def test_valid_settings_is_tracker_settings_check_by_check() -> None:
     from curvtrack.settings import TrackerSettings, valid_settings
 
     rng = random.Random(11)
-    # On both sides of the upper bounds too: 180 degrees, 1e9 mm.
-    floats = [-1.0, 0.0, 1e-9, 0.5, 2.0, 7.5, 180.0, 180.5, 1e9, 1.5e9, math.inf, math.nan]
+    # On both sides of the upper bounds too: 1 (theta_gain), 180 degrees, 1e9 mm.
+    floats = [-1.0, 0.0, 1e-9, 0.5, 1.0, 2.0, 7.5, 180.0, 180.5, 1e9, 1.5e9, math.inf, math.nan]
     defaults = TrackerSettings()
     rows = []
     for _ in range(3000):

@@ -335,6 +335,13 @@ def test_summary_figures_are_the_logs(paper_run: TrackResult) -> None:
         ),
         ({"max_steps": True}, r"^`max_steps` must be a whole number, but got max_steps=True\.$"),
         ({"theta_gain": "0.5"}, r"^`theta_gain` must be a number, but got theta_gain='0\.5'\.$"),
+        # A gain of 1e308 overflowed the corrected tangent's angle (a traceback in the
+        # reference, an "ok" run in the fast engine).
+        (
+            {"theta_gain": 1e308},
+            r"^`theta_gain <= 1` must hold \(a fraction of the tangential error\), but got "
+            r"theta_gain=1e\+308\.$",
+        ),
         ({"step_rule_lookahead": None}, r"^`step_rule_lookahead` must be a number, but got "),
     ],
 )

@@ -608,7 +608,6 @@ def test_qmc_is_scrambled_by_default() -> None:
     [
         ("foo://bar", r"cannot open 'foo://bar' as an Optuna storage: "),
         ("sqlite:////no/such/folder/x.db", r"unable to open database file"),
-        ("{tmp}/garbage.txt", r"garbage\.txt' as an Optuna storage: "),
     ],
 )
 def test_a_storage_that_cannot_be_opened_is_a_one_line_error(
@@ -618,10 +617,9 @@ def test_a_storage_that_cannot_be_opened_is_a_one_line_error(
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    (tmp_path / "garbage.txt").write_text("not a journal\n")
     study = tuned(write_study, "tune: {{trials: 2}}\n")
     args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
-    assert main([*args, "--storage", storage.format(tmp=tmp_path)]) == 2
+    assert main([*args, "--storage", storage]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert err.startswith("curvtrack: error: --storage: cannot open ")
@@ -688,6 +686,30 @@ def test_a_journal_cut_off_in_its_last_record_is_refused_before_it_is_written_to
     assert main([*args, "--trials", "1"]) == 0
     trials = pd.read_csv(tmp_path / "o" / "trials.csv")
     assert trials["trial"].nunique() >= 3
+
+
+@pytest.mark.parametrize(
+    "text",
+    [b"hello\n", b"a: 1", b"# notes\nmore\n", b'{"op": 0}\n{"op_code": 0}\n'],
+    ids=["a-line", "no-line-break", "two-lines", "json-but-no-record"],
+)
+def test_a_storage_file_that_is_no_journal_is_refused_untouched(
+    text: bytes,
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Optuna appended its study's record to such a file, then failed to read it."""
+    study = tuned(write_study, "tune: {{trials: 1}}\n")
+    notes = tmp_path / "notes.txt"
+    notes.write_bytes(text)
+    argv = ["tune", str(study), "--out", str(tmp_path / "o"), "--storage", str(notes)]
+    assert main([*argv, "--no-plot"]) == 2
+    assert capsys.readouterr().err == (
+        f"curvtrack: error: --storage: {str(notes)!r} is not an Optuna journal (its first "
+        "line is no journal record); name a journal, or a file that does not exist yet\n"
+    )
+    assert notes.read_bytes() == text
 
 
 def test_a_storage_inside_a_file_names_the_option(

@@ -161,6 +161,10 @@ _UPPER = {
     "tangential_error_limit_deg": (180.0, "degrees"),
     "increment_large_deg": (180.0, "degrees"),
     "increment_small_deg": (180.0, "degrees"),
+    # theta_new = gain * theta_cr, a part of the tangential error: a gain of 1e308 overflowed
+    # the corrected tangent's angle to inf, and past 1 the correction turns C further from
+    # the desired tangent than it was.
+    "theta_gain": (1.0, "a fraction of the tangential error"),
 }
 
 

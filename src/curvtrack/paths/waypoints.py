@@ -177,6 +177,8 @@ def read_waypoints_csv(file: str | Path) -> list[tuple[float, float]]:
         raise FileNotFoundError(f"waypoints file {str(path)!r} does not exist.")
     try:
         return _read_rows(path)
+    except csv.Error as exc:  # a cell longer than the reader's limit, a NUL byte, ...
+        raise ValueError(f"waypoints file {str(path)!r} cannot be read as CSV: {exc}.") from None
     except UnicodeDecodeError as exc:
         raise ValueError(
             f"waypoints file {str(path)!r} is not UTF-8 text ({exc.reason})."

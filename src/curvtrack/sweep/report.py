@@ -72,6 +72,10 @@ def best_rows(table: pd.DataFrame, metric: str, direction: str, count: int = 5) 
     return ok.sort_values(keys, ascending=order, kind="stable").head(count)
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def summary_text(
     table: pd.DataFrame, study: Study, *, computed: int, skipped: int, repeated: int = 0
 ) -> str:
@@ -80,8 +84,9 @@ def summary_text(
 
     status = table["status"].value_counts()
     lines = [
-        f"study {study.name}: {len(table)} runs ({len(study.points())} settings x "
-        f"{len(study.paths)} paths), {int(status.get('ok', 0))} ok, "
+        f"study {study.name}: {_count(len(table), 'run')} ("
+        f"{_count(len(study.points()), 'setting')} x {_count(len(study.paths), 'path')}), "
+        f"{int(status.get('ok', 0))} ok, "
         f"{int(status.get('failed', 0))} failed; {computed} computed now, {skipped} already done"
         + (f", {repeated} repeating a setting of the design (run once)" if repeated else ""),
     ]

@@ -643,7 +643,9 @@ def study_from_dict(
                 raise StudyError(f"paths[{k}]: two paths are named {path_name!r}; give them names")
             paths.append((path_name, resolved))
 
-    raw_params = data.get("parameters") or {}
+    raw_params = data.get("parameters")
+    if raw_params is None:  # absent, or the key alone
+        raw_params = {}
     if not isinstance(raw_params, Mapping):
         raise StudyError(f"parameters: must be a mapping of dotted keys, but got {raw_params!r}")
     parameters = tuple(

@@ -13,6 +13,7 @@ running the command again resumes it, and several worker processes can share it.
 from __future__ import annotations
 
 import functools
+import json
 import math
 import os
 import time
@@ -89,7 +90,7 @@ def open_storage(storage: str | None, out: Path) -> Any:
                 "in a folder"
             )
     path.parent.mkdir(parents=True, exist_ok=True)
-    _check_journal_end(path)
+    _check_journal(path)
     _check_stale_lock(path)
     return JournalStorage(JournalFileBackend(str(path)))
 
@@ -115,12 +116,14 @@ def _check_stale_lock(path: Path) -> None:
         )
 
 
-def _check_journal_end(path: Path) -> None:
-    """A journal whose last record was cut off (its process stopped while writing it) is
-    an error: Optuna reads the records before it, but writes the next one onto its end,
+def _check_journal(path: Path) -> None:
+    """A file that is not an Optuna journal is an error, before Optuna writes a record onto
+    its end; and so is a journal whose last record was cut off (its process stopped while
+    writing it): Optuna reads the records before it, but writes the next one onto its end,
     and the journal is then unreadable for good."""
     try:
         with path.open("rb") as handle:
+            first = handle.readline(_FIRST_RECORD_MAX)
             size = handle.seek(0, os.SEEK_END)
             if size == 0:
                 return
@@ -128,12 +131,30 @@ def _check_journal_end(path: Path) -> None:
             ends_whole = handle.read(1) == b"\n"
     except FileNotFoundError:
         return
+    if first.endswith(b"\n"):
+        try:
+            record = json.loads(first)
+        except ValueError:
+            record = None
+        is_record = isinstance(record, dict) and "op_code" in record
+    else:  # the one record, cut off, or a line longer than read: how Optuna's records start
+        is_record = first.startswith(b'{"op_code"')
+    if not is_record:
+        raise StudyError(
+            f"--storage: {str(path)!r} is not an Optuna journal (its first line is no journal "
+            "record); name a journal, or a file that does not exist yet"
+        )
     if not ends_whole:
         raise StudyError(
             f"--storage: the last record of {str(path)!r} is cut off (a process stopped while "
             "writing it); when no process is tuning with it, delete what follows its last "
             "line break, and the trials before it are kept"
         )
+
+
+#: Bytes of a journal's first line read to check it is a record (its first is a study's
+#: creation, a few hundred bytes).
+_FIRST_RECORD_MAX = 1 << 16
 
 
 @dataclass(frozen=True, kw_only=True)

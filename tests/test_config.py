@@ -853,6 +853,28 @@ def test_override_given_twice() -> None:
         parse_overrides("name=a")
 
 
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["tracker.max_steps=5", "tracker={}"],
+        ["tracker={}", "tracker.max_steps=5"],  # either order: neither is silently lost
+    ],
+)
+def test_overrides_one_inside_another_are_refused(overrides: list[str]) -> None:
+    """``tracker={}`` after ``tracker.max_steps=5`` dropped the first without a word."""
+    with pytest.raises(
+        ConfigError,
+        match=r"^--set tracker\.max_steps: lies inside --set tracker, and one would replace "
+        r"the other$",
+    ):
+        parse_overrides(overrides)
+    # Keys that only share a beginning are apart.
+    assert parse_overrides(["tracker.max_steps=5", "tracker.max_steps_x=1"]) == {
+        "tracker.max_steps": 5,
+        "tracker.max_steps_x": 1,
+    }
+
+
 def test_parse_overrides() -> None:
     parsed = parse_overrides(["a.b=3", "c=x=y", "d=", "e=[1, 2.5]", "f='7'"])
     assert parsed == {"a.b": 3, "c": "x=y", "d": None, "e": [1, 2.5], "f": "7"}

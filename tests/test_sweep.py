@@ -187,6 +187,30 @@ def test_sampled_design_runs_and_is_reproducible(
             "    - {{tracker.theta_gain: 0.5}}\n    - {{mechanism.l3: 1}}\n",
             r"^design\.runs\[1\]\.mechanism\.l3: mechanism: unknown key 'l3'",
         ),
+        # A whole path: its runs were labelled with the base's path in the table.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{path: {{type: line, start: [700, 0], end: [600, 300]}}}}\n",
+            r"^design\.runs\[0\]\.path: a whole path is not a varied key \(the table's `path` "
+            r"column names each run's path\); list the paths under `paths:`",
+        ),
+        # One key inside another: which won depended on their order in the run.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{tracker.max_steps: 5, tracker: {{max_steps: 6}}}}\n",
+            r"^design\.runs\[0\]\.tracker\.max_steps: lies inside design\.runs\[0\]\.tracker, "
+            r"and one would replace the other$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{tracker.theta_gain: 0.5}}\n    - {{tracker.max_steps: .nan}}\n",
+            r"^design\.runs\[1\]\.tracker\.max_steps: must be finite, but got nan$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{tracker..max_steps: 5}}\n",
+            r"^design\.runs\[0\]\.tracker\.\.max_steps: malformed key",
+        ),
         # Not a mapping, though empty or false: it ran the base alone without a word.
         (
             "name: x\nbase: {configs}/paper_table1.yaml\nparameters: []\n",

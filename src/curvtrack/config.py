@@ -38,7 +38,7 @@ import math
 import os
 import re
 import typing
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Hashable, Iterable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
@@ -759,6 +759,18 @@ def dotted_key_problem(dotted: str) -> str | None:
     return None
 
 
+def overlapping_keys(keys: Iterable[str]) -> tuple[str, str] | None:
+    """Two of the dotted ``keys`` of which the second lies inside the first (``tracker``
+    and ``tracker.max_steps``), or None: the one set later would replace the other, and
+    which that is would depend on their order."""
+    given = list(keys)
+    for outer in given:
+        for inner in given:
+            if inner.startswith(outer + "."):
+                return outer, inner
+    return None
+
+
 def parse_overrides(overrides: Sequence[str]) -> dict[str, object]:
     """``--set``-style ``dotted.key=value`` strings as a mapping; each value is parsed as
     YAML (``3`` a number, ``desired`` a string, ``[0, 1]`` a list, ``null`` None)."""
@@ -774,6 +786,12 @@ def parse_overrides(overrides: Sequence[str]) -> dict[str, object]:
         if dotted in parsed:
             raise ConfigError(f"--set {dotted}", "given more than once")
         parsed[dotted] = _parse_yaml(raw, f"--set {dotted}") if raw.strip() else None
+    overlap = overlapping_keys(parsed)
+    if overlap is not None:
+        outer, inner = overlap
+        raise ConfigError(
+            f"--set {inner}", f"lies inside --set {outer}, and one would replace the other"
+        )
     return parsed
 
 

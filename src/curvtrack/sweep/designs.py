@@ -235,6 +235,32 @@ def round_significant(values: np.ndarray) -> list[float]:
     return rounded
 
 
+def check_varied_keys(keys: Sequence[str], prefix: str) -> None:
+    """The keys a study varies together (its parameters, or one run of a list design):
+    dotted keys, not ``path`` whole (the results table's ``path`` column names the path
+    each run took; whole paths are the study's ``paths``), and none inside another, which
+    would replace it or be replaced by it as the keys happen to be ordered. ``prefix``
+    and a key name it in the study file (``parameters.``, ``design.runs[0].``)."""
+    from curvtrack.config import dotted_key_problem, overlapping_keys
+
+    for key in keys:
+        problem = dotted_key_problem(key)
+        if problem is not None:
+            raise StudyError(f"{prefix}{key}: {problem}")
+        if key == "path":
+            raise StudyError(
+                f"{prefix}{key}: a whole path is not a varied key (the table's `path` column "
+                "names each run's path); list the paths under `paths:`, or vary keys inside "
+                "one, such as path.radius"
+            )
+    overlap = overlapping_keys(keys)
+    if overlap is not None:
+        outer, inner = overlap
+        raise StudyError(
+            f"{prefix}{inner}: lies inside {prefix}{outer}, and one would replace the other"
+        )
+
+
 def parse_parameter(name: str, spec: Any) -> Parameter:
     """A parameter from its study-file form: a list, or a mapping with ``low`` and ``high``."""
     # Here, not at the top: the store imports this module, and needs no config (pydantic).
@@ -478,6 +504,11 @@ def parse_design(spec: Any) -> Design:
                     raise StudyError(
                         f"design.runs[{k}]: keys must be dotted config keys (text), but got {key!r}"
                     )
+                value = run[key]
+                if isinstance(value, float) and not math.isfinite(value):
+                    # As a parameter's values: the run would only fail.
+                    raise StudyError(f"design.runs[{k}].{key}: must be finite, but got {value!r}")
+            check_varied_keys(list(run), f"design.runs[{k}].")
         return ListDesign(runs=tuple(runs))
     samples, seed = spec.get("samples"), spec.get("seed", 0)
     for key, value in (("samples", samples), ("seed", seed)):

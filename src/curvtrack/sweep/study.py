@@ -52,6 +52,7 @@ from curvtrack.sweep.designs import (
     Range,
     StudyError,
     Value,
+    check_varied_keys,
     parse_design,
     parse_parameter,
     unknown_keys,
@@ -651,6 +652,7 @@ def study_from_dict(
     parameters = tuple(
         _files_resolved(parse_parameter(str(k), v), folder) for k, v in raw_params.items()
     )
+    check_varied_keys([p.name for p in parameters], "parameters.")
     design = parse_design(data.get("design", {"type": "grid"}))
     if isinstance(design, ListDesign):
         runs = tuple(

@@ -187,6 +187,18 @@ def test_sampled_design_runs_and_is_reproducible(
             "    - {{tracker.theta_gain: 0.5}}\n    - {{mechanism.l3: 1}}\n",
             r"^design\.runs\[1\]\.mechanism\.l3: mechanism: unknown key 'l3'",
         ),
+        # A range where the key takes a name: every run failed, and the sweep ended "ok".
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters:\n  tracker.initial_driving: {{low: 1, high: 2, num: 2}}\n",
+            r"^parameters\.tracker\.initial_driving: a range gives numbers, but expected "
+            r"'lambda' or 'mu', got 1\.0 \(float\); give a list of the values$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters:\n  mechanism.elbow: {{low: 1, high: 2}}\n",
+            r"^parameters\.mechanism\.elbow: a range gives numbers, but expected 'positive' or",
+        ),
         # A whole path: its runs were labelled with the base's path in the table.
         (
             "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"

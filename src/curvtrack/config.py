@@ -113,6 +113,9 @@ class ConfigError(ValueError):
         self.key = key
         self.problem = " ".join(problem.split())
         self.origin = origin
+        #: The value at ``key`` is of the wrong type (a number for a name, a text for a
+        #: number), whatever the rest of the config: set from the validation's error.
+        self.wrong_type = False
         super().__init__(f"{key}: {self.problem}")
 
 
@@ -690,9 +693,21 @@ def _section_keys(loc: tuple[object, ...]) -> list[str]:
     return []
 
 
+#: Pydantic's errors of a value of the wrong type, not of a value out of its range.
+_WRONG_TYPE = frozenset(
+    {"float_type", "int_type", "string_type", "bool_type", "literal_error", "enum", "list_type"}
+)
+
+
 def _from_validation_error(
     exc: ValidationError, origin: str, *, path_only: bool = False
 ) -> ConfigError:
+    error = _error_of(exc, origin, path_only=path_only)
+    error.wrong_type = exc.errors()[0]["type"] in _WRONG_TYPE
+    return error
+
+
+def _error_of(exc: ValidationError, origin: str, *, path_only: bool) -> ConfigError:
     err = exc.errors()[0]
     raw = tuple(err["loc"])
     kind = err["type"]

@@ -735,6 +735,18 @@ def _check_keys(study: Study) -> None:
                 f"parameters.{p.name}: {p.name[len(_TRACKER_PREFIX) :]} takes whole numbers; "
                 "give the range `int: true`"
             )
+    for p in study.parameters:
+        if isinstance(p, Range):
+            # A number where the key takes a name (or a list): every run would fail.
+            raw = study.config_for({p.name: p.from_unit(0.0)}, study.paths[0][1])
+            try:
+                config_from_dict(raw, origin=study.name)
+            except ConfigError as exc:
+                if exc.wrong_type and exc.key == p.name:
+                    raise StudyError(
+                        f"parameters.{p.name}: a range gives numbers, but {exc.problem}; "
+                        "give a list of the values"
+                    ) from None
     for name in study.parameter_names:
         if name.startswith(_TRACKER_PREFIX) and name[len(_TRACKER_PREFIX) :] in TRACKER_KEYS:
             continue

@@ -22,6 +22,15 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_loop() -> None:
+    """The fast engine's loop loaded once, before any test: after an install it compiles
+    (minutes), and the test that met it first would time that, and print its notice."""
+    from curvtrack.fast import load_compiled
+
+    load_compiled()
+
+
 @pytest.fixture
 def paper_arm() -> RRArm:
     return RRArm(l1=500.0, l2=500.0)

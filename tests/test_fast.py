@@ -313,3 +313,23 @@ def test_the_fast_engine_refuses_what_it_does_not_model() -> None:
         fast.fast_summaries(ARM, wider, [row])
     with pytest.raises(TypeError, match=r"but got \(RRArm, Wider\)"):
         fast.run_matrix(ARM, wider, np.array([row]))
+
+
+@pytest.mark.parametrize(("load_s", "after_s", "told"), [(0.4, 0.05, True), (0.0, 5.0, False)])
+def test_a_slow_load_of_the_compiled_loop_is_told_once(
+    load_s: float, after_s: float, told: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A compilation (minutes after an install) says so; a load from the cache does not."""
+    import time
+
+    real = fast.fast_summaries
+
+    def slow(*args: object, **kwargs: object) -> object:
+        time.sleep(load_s)  # as long as a compilation, for the notice's purpose
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(fast, "fast_summaries", slow)
+    notices: list[str] = []
+    fast.load_compiled(notices.append, after_s=after_s)
+    time.sleep(0.1)  # a timer that was not cancelled would have fired by now
+    assert notices == ([fast.COMPILE_NOTICE] if told else [])

@@ -44,6 +44,45 @@ def small_study(write_study: Callable[..., Path]) -> Path:
     )
 
 
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_a_compilation_of_the_fast_engine_is_said_before_the_runs(
+    command: str,
+    small_study: Path,
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """After an install the first sweep or tuning compiles the loop for minutes: silent,
+    it looked hung."""
+    import time
+
+    from curvtrack import fast
+
+    real = fast.fast_summaries
+    loads: list[float] = []
+
+    def compiling(*args: object, **kwargs: object) -> object:
+        loads.append(time.perf_counter())
+        time.sleep(0.4)  # a compilation, as far as the notice can tell
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(fast, "fast_summaries", compiling)
+    monkeypatch.setattr(fast, "COMPILE_NOTICE_S", 0.05)
+    study = small_study
+    if command == "tune":
+        study = write_study(
+            "name: t\nbase: {configs}/paper_table1.yaml\n"
+            "parameters: {{tracker.position_error_limit: {{low: 3, high: 10}}}}\n"
+            "tune: {{trials: 2, sampler: {{type: random, seed: 1}}}}\n"
+        )
+    argv = [command, str(study), "--out", str(tmp_path / "o"), "--no-plot", "--workers", "1"]
+    assert main(argv) == 0
+    assert loads  # the load went through the patched call
+    err = capsys.readouterr().err
+    assert err.splitlines()[0] == f"curvtrack: {fast.COMPILE_NOTICE}"
+
+
 def test_sweep_writes_the_table_figures_and_summary(
     small_study: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -8,6 +8,7 @@ the commands that use them, so ``curvtrack --help`` starts fast.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import warnings
@@ -293,6 +294,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from curvtrack.sweep.study import load_study
 
     study = load_study(args.study)
+    _load_fast_engine()
     outcome = run_study(study, workers=args.workers, out=args.out, fresh=args.fresh)
     table = outcome.table
     print(
@@ -337,6 +339,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_fast_engine() -> None:
+    """The compiled loop loaded before the runs start, with a word on stderr when that means
+    compiling it (minutes, after an install): a sweep or tuning is otherwise silent then."""
+    from curvtrack.fast import load_compiled
+
+    def notice(message: str) -> None:
+        print(f"{PROG}: {message}", file=sys.stderr, flush=True)
+
+    # A failure here is met again by the runs, which report it (a failed run, or the
+    # reference engine's result for a run the fast engine cannot take).
+    with contextlib.suppress(Exception):
+        load_compiled(notice)
+
+
 #: Every figure ``curvtrack sweep`` may write in its output folder.
 SWEEP_FIGURES = ("fig_main_effects.png", "fig_heatmap.png", "fig_pareto.png", "fig_overlay.png")
 
@@ -365,6 +381,7 @@ def _run_tune(study: object, args: argparse.Namespace) -> int:
     from curvtrack.tune.report import summary_text
 
     assert isinstance(study, Study)
+    _load_fast_engine()
     out = args.out if args.out is not None else Path("runs", study.name)
     outcome = tune(
         study,

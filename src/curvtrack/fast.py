@@ -7,14 +7,16 @@ run it cannot handle (another mechanism or path class, an initial pose the refer
 rejects, a step the reference would fail on) is reported as such, never guessed: callers
 then run the reference engine, which gives the result or the error.
 
-The first call in a process loads the compiled code from numba's on-disk cache, or
-compiles it (some seconds) when there is none.
+The first call in a process loads the compiled code from numba's on-disk cache (about a
+second), or compiles it when there is none: two to three minutes on a 2-core machine, after
+an install or an edit of :mod:`curvtrack._kernel` (see :func:`load_compiled`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -35,6 +37,7 @@ __all__ = [
     "encode_path",
     "fast_summaries",
     "kernel_path",
+    "load_compiled",
     "run_matrix",
     "settings_matrix",
     "settings_row",
@@ -44,6 +47,39 @@ __all__ = [
 ]
 
 _TERMINATIONS = (Termination.PATH_END, Termination.WORKSPACE_BOUNDARY, Termination.MAX_STEPS)
+
+#: Seconds after which :func:`load_compiled` takes the load for a compilation, and says so.
+COMPILE_NOTICE_S = 3.0
+COMPILE_NOTICE = (
+    "compiling the fast engine's loop; the first time after an install this takes two to "
+    "three minutes (numba caches it for the next)"
+)
+
+
+def load_compiled(
+    notice: Callable[[str], object] | None = None, after_s: float | None = None
+) -> None:
+    """Load the compiled loop into this process, by one run on a short line: from numba's
+    cache, or by compiling it. ``notice`` is given :data:`COMPILE_NOTICE` when that takes
+    more than ``after_s`` seconds (default :data:`COMPILE_NOTICE_S`): a command would
+    otherwise sit silent for minutes.
+
+    A sweep's worker processes find the cache this fills, rather than each compiling
+    the loop at once (each needing the memory of a compilation)."""
+    timer = None
+    if notice is not None:
+        wait = COMPILE_NOTICE_S if after_s is None else after_s
+        timer = threading.Timer(wait, notice, args=(COMPILE_NOTICE,))
+        timer.daemon = True
+        timer.start()
+    try:
+        arm = RRArm(l1=500.0, l2=500.0)
+        line = LinePath((-50.0, 300.0), (50.0, 300.0))
+        lam0, mu0 = arm.inverse(*line.start, 1)
+        fast_summaries(arm, line, [settings_row(TrackerSettings(), lam0, mu0)])
+    finally:
+        if timer is not None:
+            timer.cancel()
 
 
 class FastPath(NamedTuple):

@@ -243,21 +243,10 @@ def start_worker(parent: int, engine: str = "fast") -> None:
     watch_parent(parent)
     if engine == "fast":
         # A batch meets the same error, if any, and reports it.
+        from curvtrack.fast import load_compiled
+
         with contextlib.suppress(Exception):
-            _warm_fast()
-
-
-def _warm_fast() -> None:
-    """Load (or compile) the fast engine's loop, on a short line."""
-    from curvtrack.fast import fast_summaries, settings_row
-    from curvtrack.mechanisms.rr import RRArm
-    from curvtrack.paths import LinePath
-    from curvtrack.settings import TrackerSettings
-
-    arm = RRArm(l1=500.0, l2=500.0)
-    line = LinePath((-50.0, 300.0), (50.0, 300.0))
-    lam0, mu0 = arm.inverse(*line.start, 1)
-    fast_summaries(arm, line, [settings_row(TrackerSettings(), lam0, mu0)])
+            load_compiled()
 
 
 def ready() -> int:

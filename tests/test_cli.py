@@ -389,6 +389,7 @@ def test_usage_errors_name_what_is_wrong_in_one_line(
     assert capsys.readouterr().err == f"curvtrack: error: {message}\n"
 
 
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="needs Linux's /proc")
 def test_bench_checks_its_output_file_before_measuring(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -402,8 +403,18 @@ def test_bench_checks_its_output_file_before_measuring(
     monkeypatch.setattr(bench, "run_bench", measured)
     (tmp_path / "a_file").write_text("")
     for out, message in [
-        (tmp_path, rf"^curvtrack: error: Is a directory: {re.escape(str(tmp_path))}$"),
+        (
+            tmp_path,
+            rf"^curvtrack: error: argument --out: {re.escape(repr(str(tmp_path)))} is a folder; "
+            r"name a file \(see `curvtrack bench --help`\)$",
+        ),
         (tmp_path / "a_file" / "bench.json", r"^curvtrack: error: Not a directory: .*a_file"),
+        # The probe's temporary file was named, not the file asked for (/proc takes no new
+        # file, even from root).
+        (
+            Path("/proc/curvtrack-bench.json"),
+            r"^curvtrack: error: No such file or directory: /proc/curvtrack-bench\.json$",
+        ),
     ]:
         assert main(["bench", "--quick", "--out", str(out)]) == 2
         err = capsys.readouterr().err
@@ -534,6 +545,15 @@ def _case(path: dict[str, object] | None = None, **sections: object) -> dict[str
             _case(path={"type": "line", "start": [3000.0, 0.0], "end": [3000.0, 500.0]}),
             r"outside the arm's reach",
         ),
+        # An empty name was the config's folder ("is a folder"), a number a pydantic text.
+        (
+            _case(path={"type": "waypoints", "file": ""}),
+            r"^curvtrack: error: path\.file: expected a file name, got ''$",
+        ),
+        (
+            _case(path={"type": "waypoints", "file": 5}),
+            r"^curvtrack: error: path\.file: expected a file name \(text\), got 5 \(int\)$",
+        ),
         (
             _case(
                 mechanism={
@@ -585,3 +605,23 @@ def test_an_output_folder_that_is_a_file_names_the_option(
         f"(see `curvtrack {command} --help`)\n"
     )
     assert file.read_text() == ""
+
+
+@pytest.mark.parametrize("command", ["track", "sweep", "reproduce"])
+@pytest.mark.parametrize("inside", [False, True])
+def test_an_output_folder_that_is_a_dangling_link_names_it(
+    command: str, inside: bool, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """It said ``File exists: dang``: mkdir does not follow a link to nowhere."""
+    link = tmp_path / "dang"
+    link.symlink_to(tmp_path / "gone")
+    out = link / "x" if inside else link
+    given = {"track": ["a.yaml"], "sweep": ["s.yaml"]}
+    assert main([command, *given.get(command, []), "--out", str(out)]) == 2
+    target = f"a symbolic link to {str(tmp_path / 'gone')!r}, which does not exist"
+    what = f"is inside {str(link)!r}, {target}" if inside else f"is {target}"
+    assert capsys.readouterr().err == (
+        f"curvtrack: error: argument --out: {str(out)!r} {what}; name a folder "
+        f"(see `curvtrack {command} --help`)\n"
+    )
+    assert not (tmp_path / "gone").exists()

@@ -1053,3 +1053,19 @@ def test_the_api_names_an_argument_of_the_wrong_kind() -> None:
         TypeError, match=r"^`config` must be a TrackConfig \(see config_from_dict\)"
     ):
         run_track(paper())  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("value", "limit", "text"),
+    [
+        (10.0000004, 10.0, "10.0000004"),  # .6g alone read "10", as if at the limit
+        (12.345678, 10.0, "12.3457"),
+        (100.00000000000001, 100.0, "100.00000000000001"),
+        (0.1 + 0.2, 0.3, "0.30000000000000004"),
+    ],
+)
+def test_a_value_beyond_its_limit_reads_beyond_it(value: float, limit: float, text: str) -> None:
+    from curvtrack._numbers import beyond
+
+    assert beyond(value, limit) == text
+    assert float(text) != limit

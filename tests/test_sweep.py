@@ -242,6 +242,12 @@ def test_sampled_design_runs_and_is_reproducible(
             "name: x\nbase: {configs}/paper_table1.yaml\npaths: []\n",
             r"paths: must be a non-empty list",
         ),
+        # A track config among the paths: "type: required key missing", of a file with one.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\npaths: [{configs}/circle_loop.yaml]\n",
+            r"^paths\[0\]: .*circle_loop\.yaml: this is a track config \(a `path` section among "
+            r"others\); a path file holds a path section's keys at its top level",
+        ),
         (
             "name: x\nbase: {configs}/paper_table1.yaml\npaths: [nope.yaml]\n",
             r"paths\[0\]: .*nope\.yaml",

@@ -173,6 +173,8 @@ def test_grid_needs_num_or_step() -> None:
     [
         ({"type": "factorial"}, r"design\.type: unknown design 'factorial'; valid types: grid"),
         ({"type": "sobol", "samples": "many"}, r"design\.samples: must be an integer"),
+        # It said "must be an integer, but got None".
+        ({"type": "random"}, r"^design\.samples: required key missing for type random$"),
         ({"type": "sobol", "samples": 0}, r"`samples >= 1` must hold"),
         (
             {"type": "random", "samples": 3, "seed": -1},

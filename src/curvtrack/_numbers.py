@@ -9,6 +9,7 @@ import numbers
 __all__ = [
     "MAX_LENGTH",
     "MIN_LENGTH",
+    "beyond",
     "is_number",
     "is_whole_number",
     "require_length",
@@ -45,3 +46,14 @@ def require_length(key: str, value: float) -> None:
         raise ValueError(f"`{key} > 0` must hold, but got {key}={value!r}.")
     if not MIN_LENGTH <= value <= MAX_LENGTH:
         raise ValueError(f"`0.001 <= {key} <= 1e9` must hold (mm), but got {key}={value!r}.")
+
+
+def beyond(value: float, limit: float, digits: int = 6) -> str:
+    """``value`` written with ``digits`` significant digits, or more where fewer would read
+    as the ``limit`` it is compared with: ``10.0000004`` against a limit of 10 reads
+    ``10.0000004``, not ``10``."""
+    for width in range(digits, 18):
+        text = f"{value:.{width}g}"
+        if float(text) != limit:
+            return text
+    return repr(value)

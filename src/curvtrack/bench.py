@@ -339,8 +339,11 @@ def _check_writable(out: Path) -> None:
                 raise NotADirectoryError(20, "Not a directory", str(folder))
             break
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"):
-        pass
+    try:
+        with tempfile.NamedTemporaryFile(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"):
+            pass
+    except OSError as exc:  # it named the probe's temporary file, not the user's
+        raise type(exc)(exc.errno, exc.strerror, str(out)) from None
 
 
 def format_bench(result: dict[str, Any]) -> str:

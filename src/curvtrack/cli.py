@@ -133,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--quick", action="store_true", help="smaller samples (seconds, not minutes)"
     )
-    bench.add_argument("--out", metavar="FILE", type=_out_path, help="write the figures as JSON")
+    bench.add_argument("--out", metavar="FILE", type=_out_file, help="write the figures as JSON")
     bench.set_defaults(handler=_cmd_bench)
 
     tune = commands.add_parser(
@@ -511,6 +511,14 @@ def _out_path(text: str) -> Path:
     return Path(text)
 
 
+def _out_file(text: str) -> Path:
+    """An output file: not empty, and not a folder (``Is a directory`` named no option)."""
+    path = _out_path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; name a file")
+    return path
+
+
 def _out_folder(text: str) -> Path:
     """An output folder: not empty, and neither it nor a folder above it a file (the
     error would otherwise name a file inside it, and not the option)."""
@@ -518,6 +526,10 @@ def _out_folder(text: str) -> Path:
     for part in (path, *path.parents):
         if part.exists() and not part.is_dir():
             what = "is a file" if part == path else f"is inside {str(part)!r}, a file"
+            raise argparse.ArgumentTypeError(f"{text!r} {what}; name a folder")
+        if part.is_symlink() and not part.exists():  # it said "File exists"
+            link = f"a symbolic link to {os.readlink(part)!r}, which does not exist"
+            what = f"is {link}" if part == path else f"is inside {str(part)!r}, {link}"
             raise argparse.ArgumentTypeError(f"{text!r} {what}; name a folder")
     return path
 

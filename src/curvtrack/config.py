@@ -58,6 +58,7 @@ from pydantic import (
     model_validator,
 )
 
+from curvtrack._numbers import beyond
 from curvtrack.mechanisms.rr import RRArm, UnreachableError
 from curvtrack.settings import TrackerSettings
 from curvtrack.tracker import InitialPoseError, track
@@ -402,6 +403,17 @@ def _point(value: object) -> object:
     raise ValueError(f"expected a point [x, y] in mm, got {_show(value)}")
 
 
+def _file_name(value: object) -> object:
+    """A file's name, as text: an empty one is the config's own folder, and a number none."""
+    if isinstance(value, Path) or value is None:
+        return value
+    if not isinstance(value, str):
+        raise ValueError(f"expected a file name (text), got {_show(value)}")
+    if not value.strip():
+        raise ValueError(f"expected a file name, got {value!r}")
+    return value
+
+
 def _sequence(value: object) -> object:
     if isinstance(value, list | tuple):
         return tuple(value)
@@ -546,7 +558,7 @@ class WaypointsPathConfig(_PathSection):
     type: Literal["waypoints"] = "waypoints"
     name: _Name = "waypoints"
     points: Annotated[tuple[_Point, ...], BeforeValidator(_sequence)] | None = None
-    file: Annotated[Path, Field(strict=False)] | None = None
+    file: Annotated[Path, Field(strict=False), BeforeValidator(_file_name)] | None = None
 
     @field_validator("file")
     @classmethod
@@ -924,6 +936,14 @@ def load_path_config(source: str | Path, overrides: Sequence[str] = ()) -> PathC
     """Read a path-only config file: a path section at the top level (``type: circle``,
     ...). A missing ``name`` is the file's stem, so that the paths of a study differ."""
     data, where, source_dir = _read_config_file(source, overrides, _PATH_KEYS)
+    if "type" not in data and isinstance(data.get("path"), Mapping):
+        # It said "type: required key missing", of a file that has one, in its path section.
+        raise ConfigError(
+            where,
+            "this is a track config (a `path` section among others); a path file holds a "
+            "path section's keys at its top level (type, ...)",
+            origin=where,
+        )
     return path_config_from_dict(data, source_dir=source_dir, origin=where)
 
 
@@ -1066,7 +1086,8 @@ def build_run(config: TrackConfig) -> RunSetup:
     if err > settings.position_error_limit:
         raise ConfigError(
             placed.pose_key,
-            f"{placed.pose} puts C at ({cx:.6g}, {cy:.6g}) mm, {err:.6g} mm from the path, more "
+            f"{placed.pose} puts C at ({cx:.6g}, {cy:.6g}) mm, "
+            f"{beyond(err, settings.position_error_limit)} mm from the path, more "
             f"than tracker.position_error_limit={settings.position_error_limit!r} mm",
         )
     return RunSetup(mechanism=arm, path=path, settings=settings, lam0=placed.lam0, mu0=placed.mu0)

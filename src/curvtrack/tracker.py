@@ -16,6 +16,7 @@ import math
 from enum import StrEnum
 from typing import Any
 
+from curvtrack._numbers import beyond
 from curvtrack.mechanisms.base import Mechanism
 from curvtrack.paths.base import DesiredPath
 from curvtrack.results import StepLog, TrackResult
@@ -142,8 +143,8 @@ def track(
     err = math.hypot(cx - e.x, cy - e.y)
     if err > limit_e:
         raise InitialPoseError(
-            f"the initial pose puts C at ({cx:.3f}, {cy:.3f}) mm, {err:.3f} mm from the desired "
-            f"path, more than position_error_limit={limit_e}"
+            f"the initial pose puts C at ({cx:.3f}, {cy:.3f}) mm, {beyond(err, limit_e)} mm "
+            f"from the desired path, more than position_error_limit={limit_e}"
         )
     branch0 = mechanism.branch(lam, mu)
     log = StepLog()

@@ -510,6 +510,8 @@ def parse_design(spec: Any) -> Design:
                     raise StudyError(f"design.runs[{k}].{key}: must be finite, but got {value!r}")
             check_varied_keys(list(run), f"design.runs[{k}].")
         return ListDesign(runs=tuple(runs))
+    if "samples" not in spec:
+        raise StudyError(f"design.samples: required key missing for type {kind}")
     samples, seed = spec.get("samples"), spec.get("seed", 0)
     for key, value in (("samples", samples), ("seed", seed)):
         if isinstance(value, bool) or not isinstance(value, int):

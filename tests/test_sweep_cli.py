@@ -222,6 +222,17 @@ def test_bad_sweep_and_compare_arguments(
     assert "Traceback" not in "\n".join(err)
 
 
+def test_compare_takes_a_config_whose_name_has_an_at_sign(tmp_path: Path) -> None:
+    """``a@b.yaml`` was read as run ``b.yaml`` of a study in ``a``: no study results."""
+    from curvtrack.sweep.report import resolve_ref
+
+    named = tmp_path / "table1@v2.yaml"
+    named.write_text((CONFIGS / "paper_table1.yaml").read_text())
+    ref = resolve_ref(str(named))
+    assert ref.label == "table1@v2"
+    assert ref.config == resolve_ref(str(CONFIGS / "paper_table1.yaml")).config
+
+
 @pytest.mark.parametrize(
     ("cell", "message"),
     [
@@ -275,6 +286,10 @@ def test_a_base_setting_that_cannot_run_is_left_out_of_the_overlay_with_a_note(
     assert main(["sweep", str(study), "--out", str(out), "--workers", "1"]) == 0
     printed = capsys.readouterr().out.splitlines()
     assert "study longer_arm: 2 runs (2 settings x 1 path), 1 ok, 1 failed" in printed[0]
+    # The run's fault in its own words, as an invalid setting's: not "ConfigError: path: ...".
+    table = pd.read_parquet(out / "results.parquet")
+    (error,) = table.loc[table["status"] == "failed", "error"]
+    assert error.startswith("path: the path starts at (1300, 0) mm"), error
     note = next(line for line in printed if "left out" in line)
     assert note.startswith(
         "fig_overlay.png: base settings left out: path: the path starts at (1300, 0) mm"

@@ -470,6 +470,12 @@ def test_autotunes_ranges_hold_valid_settings_only(max_error: float) -> None:
             ["autotune", "{tmp}/bad_radius.yaml", "--max-error", "5", "--out", "{tmp}/o"],
             "bad_radius.yaml: radius: `radius > 0` must hold, but got radius=-1.0",
         ),
+        # The file named once, not twice (as given, and by the study as an absolute path).
+        (
+            ["autotune", "{tmp}/list.yaml", "--max-error", "5", "--out", "{tmp}/o"],
+            "error: {tmp}/list.yaml: the top level must be a mapping of path keys (type, ...), "
+            "got [1, 2] (list)",
+        ),
     ],
 )
 def test_bad_tune_commands_exit_2(
@@ -483,11 +489,12 @@ def test_bad_tune_commands_exit_2(
         "type: circle\nname: bad\ncenter: [300.0, 300.0]\nradius: -1.0\n"
         "start_deg: 0.0\nsweep_deg: 90.0\n"
     )
+    (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
     argv = [a.format(configs=CONFIGS, studies=REPO / "studies", tmp=tmp_path) for a in args]
     assert main(argv) == 2
     assert not (tmp_path / "o").exists()  # no trial ran
     err = capsys.readouterr().err
-    assert message in err.splitlines()[-1]
+    assert message.format(tmp=tmp_path) in err.splitlines()[-1]
 
 
 @pytest.mark.parametrize(

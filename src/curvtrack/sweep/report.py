@@ -139,7 +139,8 @@ def resolve_ref(text: str) -> RunRef:
     """A run reference (see the module docstring) as a label and a resolved config."""
     from curvtrack.config import ConfigError, load_track_config
 
-    if "@" in text:
+    # A file or folder of that name is itself the run (an @ may be in a file's name).
+    if "@" in text and not Path(text).exists():
         folder, run_id = text.rsplit("@", 1)
         results = Path(folder)
         if results.is_dir():

@@ -14,7 +14,9 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
-from curvtrack.config import config_from_dict, config_text, file_stamp, run_track
+from curvtrack.config import ConfigError, config_from_dict, config_text, file_stamp, run_track
+from curvtrack.mechanisms.rr import UnreachableError
+from curvtrack.tracker import InitialPoseError
 
 __all__ = [
     "ENGINES",
@@ -26,6 +28,9 @@ __all__ = [
     "start_worker",
     "watch_parent",
 ]
+
+#: What a run of a bad config raises: its message says what is wrong (see ``run_one``).
+_INPUT_ERRORS = (ConfigError, InitialPoseError, UnreachableError)
 
 #: ``fast``: the fast engine, and the reference for every run it cannot take;
 #: ``reference``: the reference engine for every run.
@@ -77,7 +82,10 @@ def run_one(run_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
     try:
         summary = run_track(config_from_dict(dict(config), origin=run_id)).summary.to_dict()
     except Exception as exc:
-        row.update(status="failed", error=f"{type(exc).__name__}: {exc}".splitlines()[0])
+        # The input's faults in their own words, as the expansion gives its errors; any
+        # other error (a bug) with its type, which its message may not say.
+        said = str(exc) if isinstance(exc, _INPUT_ERRORS) else f"{type(exc).__name__}: {exc}"
+        row.update(status="failed", error=said.splitlines()[0])
     else:
         row.update(summary)
     row["engine"] = "reference"

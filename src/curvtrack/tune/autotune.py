@@ -97,6 +97,8 @@ def autotune_study(
     def own_terms(text: str) -> StudyError:
         for prefix in inner:
             text = text.removeprefix(prefix)
+        # The study names the file by its absolute path, which the message gives already.
+        text = text.removeprefix(f"{source.resolve()}: ")
         return StudyError(f"{source}: {text}")
 
     try:

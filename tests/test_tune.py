@@ -384,8 +384,27 @@ def test_no_feasible_setting_is_said_plainly(
         write_study, "tune: {{constraints: ['max_position_error <= 0.001'], trials: 6}}\n"
     )
     assert main(["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]) == 0
-    assert "no feasible setting was found" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert (
+        "no feasible setting was found: no trial met every constraint on every path" in printed
+    )
     assert not (tmp_path / "o" / "best.yaml").exists()
+
+
+def test_a_tuning_whose_every_trial_failed_says_so_not_the_constraints(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """With no constraint at all it said no trial met every constraint."""
+    study = write_study(
+        "name: f\nbase: {configs}/paper_table1.yaml\n"
+        "parameters: {{tracker.increment_small_deg: [5.0], tracker.theta_gain: {{low: 0.2, "
+        "high: 0.9}}}}\ntune: {{trials: 3, sampler: {{type: random, seed: 1}}}}\n"
+    )
+    assert main(["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]) == 0
+    assert (
+        "no feasible setting was found: every trial failed (3 of 3 with paper: "
+        "tracker.increment_small_deg: `increment_small_deg <= increment_large_deg` must hold"
+    ) in capsys.readouterr().out
 
 
 def test_autotune_a_path_config(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

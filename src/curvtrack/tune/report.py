@@ -195,7 +195,18 @@ def summary_text(outcome: TuneOutcome, tuner: Tuner) -> str:
         + f"; aggregate over paths: {spec.aggregate.kind}"
     ]
     if outcome.chosen is None:
-        lines.append("no feasible setting was found: no trial met every constraint on every path")
+        failed = per[per["state"] == "fail"] if len(per) else per
+        if len(per) and len(failed) == len(per):
+            # Not a matter of the constraints: no trial's runs gave a result.
+            common = failed["error"].value_counts()
+            lines.append(
+                f"no feasible setting was found: every trial failed ({common.iloc[0]} of "
+                f"{len(failed)} with {common.index[0]})"
+            )
+        else:
+            lines.append(
+                "no feasible setting was found: no trial met every constraint on every path"
+            )
         return "\n".join(lines)
     row = per[per["trial"] == outcome.chosen].iloc[0]
     lines += ["", f"chosen setting (trial {outcome.chosen}):"]

@@ -385,9 +385,7 @@ def test_no_feasible_setting_is_said_plainly(
     )
     assert main(["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]) == 0
     printed = capsys.readouterr().out
-    assert (
-        "no feasible setting was found: no trial met every constraint on every path" in printed
-    )
+    assert "no feasible setting was found: no trial met every constraint on every path" in printed
     assert not (tmp_path / "o" / "best.yaml").exists()
 
 

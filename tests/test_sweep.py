@@ -442,6 +442,44 @@ def test_the_command_line_reports_a_lost_worker_in_one_line_with_status_1(
     assert capsys.readouterr().err == "curvtrack: error: a worker process ended abruptly\n"
 
 
+def test_a_pool_broken_before_a_batch_is_handed_out_is_a_lost_worker(tmp_path: Path) -> None:
+    """The pool can break between two batches, so that handing out the next one raises:
+    that came out as BrokenProcessPool, a traceback; the batches finished are stored."""
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from curvtrack.sweep import engine
+    from curvtrack.sweep.store import ResultsStore
+
+    class Breaking:
+        """Runs two batches at once, then is broken."""
+
+        def __init__(self) -> None:
+            self.handed = 0
+
+        def submit(self, runner: Any, batch: list[Any]) -> Future[Any]:
+            self.handed += 1
+            if self.handed > 2:
+                raise BrokenProcessPool("a child process terminated abruptly")
+            future: Future[Any] = Future()
+            future.set_result(runner(batch))
+            return future
+
+    def rows(batch: list[Any]) -> list[dict[str, Any]]:
+        return [{"run_id": run_id, "status": "ok", "wall_time_s": 0.001} for run_id, _ in batch]
+
+    store = ResultsStore(tmp_path / "o")
+    work = iter([(f"r{k}", {}) for k in range(10)])
+
+    class Bar:
+        def update(self, n: int) -> None:
+            pass
+
+    with pytest.raises(WorkerLost, match=r"^a worker process ended abruptly \(killed, or out"):
+        engine._run_parallel(work, 10, 1, 1.0, 4, Breaking(), rows, store, Bar())  # type: ignore[arg-type]
+    assert sorted(store.load()["run_id"]) == ["r0", "r1"]
+
+
 def test_a_sweep_worker_leaves_ctrl_c_to_its_parent(monkeypatch: pytest.MonkeyPatch) -> None:
     """A terminal's Ctrl-C reaches the workers too, and each printed a traceback of its own
     (interrupted loading the compiled loop, or waiting for a batch); the parent stores what

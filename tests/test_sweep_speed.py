@@ -98,7 +98,7 @@ def test_quick_expansion_gives_the_full_validations_ids_and_configs(
               runs:
                 - {{mechanism.l2: 480.0}}
                 - {{tracker.position_error_limit: 4.0, mechanism.l1: 510.0}}
-                - {{tracker.position_error_limit: .nan}}
+                - {{tracker.position_error_limit: -1.0}}  # a value a check rejects
                 - {{tracker.initial_driving: mu}}
             """
         )

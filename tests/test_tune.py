@@ -1014,8 +1014,14 @@ def test_ctrl_c_while_trials_are_asked_or_told_leaves_none_running(
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(optuna.Study, phase, interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        tune(study, out=tmp_path / "o", plot=False)
+    # A suite run in the background inherits SIGINT ignored: Python's handler, as in a
+    # terminal, for the length of the test.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            tune(study, out=tmp_path / "o", plot=False)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     monkeypatch.setattr(optuna.Study, phase, real)
     stored = optuna.load_study(
         study_name="t", storage=engine_module.open_storage(None, tmp_path / "o")

@@ -655,7 +655,12 @@ def _run_parallel(
         batch = list(itertools.islice(work, batch_size))
         if not batch:
             break
-        running.add(executor.submit(runner, batch))
+        try:
+            running.add(executor.submit(runner, batch))
+        except BrokenProcessPool:
+            # A worker died since the last batch went out: the batches done are stored.
+            _store(wait(running).done, store, bar, timed)
+            raise _worker_lost() from None
         if len(running) >= 2 * workers:
             finished, running = _drain(running, FIRST_COMPLETED)
             _store(finished, store, bar, timed)
@@ -688,10 +693,14 @@ def _store(
         timed[1] += len(rows)
         bar.update(len(rows))
     if lost:
-        raise WorkerLost(
-            "a worker process ended abruptly (killed, or out of memory); the runs finished "
-            "are stored: run the sweep again to run the others"
-        )
+        raise _worker_lost()
+
+
+def _worker_lost() -> WorkerLost:
+    return WorkerLost(
+        "a worker process ended abruptly (killed, or out of memory); the runs finished "
+        "are stored: run the sweep again to run the others"
+    )
 
 
 def _manifest(

@@ -130,3 +130,27 @@ def test_branch_argument_is_checked() -> None:
 def test_a_link_length_must_be_a_number(value: object) -> None:
     with pytest.raises(TypeError, match=rf"^`l1` must be a number \(mm\), but got l1={value!r}\.$"):
         RRArm(l1=value, l2=500.0)  # type: ignore[arg-type]
+
+
+def test_the_joint_space_mixin_gives_an_arm_the_same_run() -> None:
+    """The mixin's speed ratios (the joint-space route, from the partials) in place of the
+    RR arm's own (the pole and the inflection circle): the paper's run, step for step. Its
+    stub of ``partials``, mixed in first, hid the arm's and raised NotImplementedError."""
+    from curvtrack.config import build_run, load_track_config, packaged_config
+    from curvtrack.mechanisms import JointSpaceSpeedRatios
+    from curvtrack.tracker import track
+
+    class JointSpaceArm(JointSpaceSpeedRatios, RRArm):
+        pass
+
+    setup = build_run(load_track_config(packaged_config("paper_table1")))
+    arm = JointSpaceArm(l1=500.0, l2=500.0)
+    own = track(setup.mechanism, setup.path, setup.settings, setup.lam0, setup.mu0)
+    mixed = track(arm, setup.path, setup.settings, setup.lam0, setup.mu0)
+    assert mixed.summary.steps == own.summary.steps == 114
+    assert mixed.summary.corrections == own.summary.corrections == 8
+    assert mixed.log.driving == own.log.driving
+    # Two derivations of the same ratios agree to rounding, and so do the runs.
+    assert mixed.summary.max_position_error == pytest.approx(
+        own.summary.max_position_error, rel=1e-9
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import replace
@@ -395,6 +396,19 @@ def test_track_names_an_argument_of_the_wrong_kind(
         track(paper_arm, paper_path, {"theta_gain": 0.5}, LAM0, MU0)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match=r"^`path` must be a DesiredPath, but got 'paper'"):
         track(paper_arm, "paper", TrackerSettings(), LAM0, MU0)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match=r"^`lam0` must be a number, but got lam0='0\.1'\.$"):
+        track(paper_arm, paper_path, TrackerSettings(), "0.1", MU0)  # type: ignore[arg-type]
+
+    @dataclasses.dataclass
+    class Unhashable:  # a plain dataclass sets __hash__ to None
+        arm: RRArm
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(self.arm, name)
+
+    # It failed after the run, keying the path's memo with the mechanism.
+    with pytest.raises(TypeError, match=r"^`mechanism` must be hashable \(a frozen dataclass"):
+        track(Unhashable(paper_arm), paper_path, TrackerSettings(), LAM0, MU0)  # type: ignore[arg-type]
 
 
 def test_every_open_choice_runs(paper_arm: RRArm, paper_path: PolynomialPath) -> None:

@@ -77,6 +77,12 @@ def test_constraints_are_hard_limits() -> None:
         ({"objectives": [{"metric": "speed"}]}, r"tune\.objectives\[0\]: unknown metric 'speed'"),
         ({"sampler": {"type": "annealing"}}, r"unknown sampler 'annealing'; valid samplers: tpe"),
         ({"constraints": ["max_position_error < = 5"]}, r"malformed constraint"),
+        # It held at equality: `steps < 100` was `steps <= 100`.
+        (
+            {"constraints": ["steps < 100"]},
+            r"^tune\.constraints\[0\]: strict constraint 'steps < 100'; give <= \(a bound is "
+            r"met at equality\)$",
+        ),
         ({"constraints": ["max_position_error <= five"]}, r"malformed constraint"),
         ({"constraints": ["speed <= 5"]}, r"unknown metric 'speed'"),
         ({"constraints": [5]}, r"a constraint is a string"),

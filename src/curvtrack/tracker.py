@@ -16,7 +16,7 @@ import math
 from enum import StrEnum
 from typing import Any
 
-from curvtrack._numbers import beyond
+from curvtrack._numbers import beyond, require_numbers
 from curvtrack.mechanisms.base import Mechanism
 from curvtrack.paths.base import DesiredPath
 from curvtrack.results import StepLog, TrackResult
@@ -107,6 +107,14 @@ def track(
         raise TypeError(f"`settings` must be a TrackerSettings, but got {settings!r}.")
     if not isinstance(path, DesiredPath):
         raise TypeError(f"`path` must be a DesiredPath, but got {path!r}.")
+    try:
+        hash(mechanism)
+    except TypeError:  # it failed only after the run, keying the path's memo
+        raise TypeError(
+            f"`mechanism` must be hashable (a frozen dataclass, say): a path keeps what it "
+            f"derives with it, but got {mechanism!r}."
+        ) from None
+    require_numbers(lam0=lam0, mu0=mu0)
     if not (math.isfinite(lam0) and math.isfinite(mu0)):
         raise ValueError(f"`lam0` and `mu0` must be finite (rad), but got ({lam0=}, {mu0=}).")
     st = settings

@@ -15,7 +15,10 @@ from curvtrack.speed_ratios import SpeedRatios, speed_ratios_from_partials
 
 @runtime_checkable
 class Mechanism(Protocol):
-    """A planar two-DOF system with control variables ``(lam, mu)`` in radians."""
+    """A planar two-DOF system with control variables ``(lam, mu)`` in radians.
+
+    It must be hashable and immutable (a frozen dataclass, as :class:`RRArm`): a path
+    keeps what it derives with a mechanism (the reachable length) keyed by it."""
 
     @property
     def name(self) -> str: ...
@@ -64,12 +67,15 @@ class JointSpaceSpeedRatios:
     holds for every two-DOF system, so a new mechanism needs only its kinematics.
     """
 
-    def partials(
-        self, lam: float, mu: float
-    ) -> tuple[float, float, float, float, float, float, float, float, float, float]:
-        raise NotImplementedError
-
+    # No ``partials`` here, not even one that raises: mixed in first, as a mixin is, it
+    # would hide the mechanism's own.
     def speed_ratios(
-        self, lam: float, mu: float, tx: float, ty: float, curvature: float
+        self: _HasPartials, lam: float, mu: float, tx: float, ty: float, curvature: float
     ) -> SpeedRatios:
         return speed_ratios_from_partials(self.partials(lam, mu), tx, ty, curvature)
+
+
+class _HasPartials(Protocol):
+    def partials(
+        self, lam: float, mu: float
+    ) -> tuple[float, float, float, float, float, float, float, float, float, float]: ...

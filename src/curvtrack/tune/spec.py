@@ -60,7 +60,7 @@ class Objective:
 
 @dataclass(frozen=True, kw_only=True)
 class Constraint:
-    """``metric <= bound`` or ``metric >= bound`` (strict forms are treated alike)."""
+    """``metric <= bound`` or ``metric >= bound``."""
 
     metric: str
     op: str
@@ -70,7 +70,7 @@ class Constraint:
     @property
     def sign(self) -> float:
         """+1 where larger is worse (an upper bound)."""
-        return 1.0 if self.op in ("<=", "<") else -1.0
+        return 1.0 if self.op == "<=" else -1.0
 
     def violation(self, value: float) -> float:
         """Optuna's constraint value: feasible when it is zero or less."""
@@ -150,6 +150,11 @@ def parse_constraint(text: object, where: str) -> Constraint:
             "'METRIC >= NUMBER'"
         )
     metric, op, number = match.groups()
+    if op in ("<", ">"):
+        # Optuna counts a trial feasible at a violation of 0: `steps < 100` held at 100.
+        raise StudyError(
+            f"{where}: strict constraint {text!r}; give {op}= (a bound is met at equality)"
+        )
     try:
         bound = float(number)
     except ValueError:

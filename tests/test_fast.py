@@ -315,21 +315,51 @@ def test_the_fast_engine_refuses_what_it_does_not_model() -> None:
         fast.run_matrix(ARM, wider, np.array([row]))
 
 
-@pytest.mark.parametrize(("load_s", "after_s", "told"), [(0.4, 0.05, True), (0.0, 5.0, False)])
-def test_a_slow_load_of_the_compiled_loop_is_told_once(
-    load_s: float, after_s: float, told: bool, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """A compilation (minutes after an install) says so; a load from the cache does not."""
+def test_a_slow_load_of_the_compiled_loop_is_told(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A compilation (minutes after an install) says so, after the given wait."""
     import time
 
     real = fast.fast_summaries
 
     def slow(*args: object, **kwargs: object) -> object:
-        time.sleep(load_s)  # as long as a compilation, for the notice's purpose
+        time.sleep(0.4)  # as long as a compilation, for the notice's purpose
         return real(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(fast, "fast_summaries", slow)
     notices: list[str] = []
-    fast.load_compiled(notices.append, after_s=after_s)
-    time.sleep(0.1)  # a timer that was not cancelled would have fired by now
-    assert notices == ([fast.COMPILE_NOTICE] if told else [])
+    fast.load_compiled(notices.append, after_s=0.05)
+    assert notices == [fast.COMPILE_NOTICE]
+
+
+def test_the_notice_of_a_load_is_cancelled_once_it_is_done(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Started before the load with the wait given, cancelled after it: a load from the
+    cache says nothing (a clock-free test, with the timer recorded)."""
+    events: list[tuple[object, ...]] = []
+
+    class Timer:
+        def __init__(self, interval: float, function: object, args: tuple[object, ...]) -> None:
+            events.append(("made", interval, function, args))
+            self.daemon = False
+
+        def start(self) -> None:
+            events.append(("start",))
+
+        def cancel(self) -> None:
+            events.append(("cancel",))
+
+    def load(*args: object, **kwargs: object) -> None:
+        events.append(("load",))
+
+    monkeypatch.setattr(fast.threading, "Timer", Timer)
+    monkeypatch.setattr(fast, "fast_summaries", load)
+    notice = print
+    fast.load_compiled(notice, after_s=2.5)
+    assert events == [
+        ("made", 2.5, notice, (fast.COMPILE_NOTICE,)),
+        ("start",),
+        ("load",),
+        ("cancel",),
+    ]
+    events.clear()
+    fast.load_compiled()  # no notice asked for: no timer
+    assert events == [("load",)]

@@ -757,3 +757,15 @@ def test_a_path_takes_points_as_tuples_lists_or_arrays() -> None:
     array = WaypointsPath(np.array([[0, 0], [50, 20], [100, 0]]))
     assert array.points == spline.points
     assert array.at(33.0) == spline.at(33.0)
+
+
+def test_sample_gives_both_ends_and_refuses_fewer_than_two_points() -> None:
+    line = LinePath((0.0, 0.0), (30.0, 40.0))
+    xs, ys = line.sample(3)
+    assert xs == pytest.approx([0.0, 15.0, 30.0])
+    assert ys == pytest.approx([0.0, 20.0, 40.0])
+    for num in (1, 0, -3, 2.5, True):  # 1 divided by zero; 0 and -3 gave no points
+        with pytest.raises(
+            ValueError, match=rf"^`num >= 2` must hold \(a whole number\), but got num={num!r}\.$"
+        ):
+            line.sample(num)  # type: ignore[arg-type]

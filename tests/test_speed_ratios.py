@@ -122,7 +122,10 @@ def test_paper_initial_pose_by_hand() -> None:
 
 
 def test_tangent_must_be_unit() -> None:
-    with pytest.raises(ValueError, match=r"`tangent` must be a unit vector"):
+    with pytest.raises(
+        ValueError,
+        match=r"^`tangent` must be a unit vector, but got tangent=\(1\.0, 1\.0\) \(norm 1\.414",
+    ):
         curvtrack.speed_ratios(500.0, 500.0, 0.1, 0.5, (1.0, 1.0), 0.0)
 
 

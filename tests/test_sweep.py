@@ -493,3 +493,10 @@ def test_a_sweep_worker_leaves_ctrl_c_to_its_parent(monkeypatch: pytest.MonkeyPa
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_a_study_equals_itself_read_again_whether_or_not_its_points_were_made() -> None:
+    a, b = (load_study(REPO / "studies" / "limits_grid.yaml") for _ in range(2))
+    assert a == b
+    assert len(a.points()) == 36
+    assert a == b  # the points made are a cache, not a difference

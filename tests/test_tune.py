@@ -1026,6 +1026,8 @@ def test_ctrl_c_while_trials_are_asked_or_told_leaves_none_running(
     try:
         with pytest.raises(KeyboardInterrupt):
             tune(study, out=tmp_path / "o", plot=False)
+        # The tuner's holding handler is gone, Python's back.
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGINT, previous)
     monkeypatch.setattr(optuna.Study, phase, real)
@@ -1039,7 +1041,6 @@ def test_ctrl_c_while_trials_are_asked_or_told_leaves_none_running(
     else:  # the batch's runs were done: it is told in full, and kept in the table
         assert states == ["COMPLETE"] * 12
         assert sorted(set(pd.read_csv(tmp_path / "o" / "trials.csv")["trial"])) == list(range(12))
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 @pytest.mark.parametrize(

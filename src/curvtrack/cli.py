@@ -1,5 +1,6 @@
 """The ``curvtrack`` command: ``track`` one config, ``reproduce`` the paper's Section 4,
-``sweep`` a parameter study, ``compare`` runs.
+``sweep`` a parameter study, ``compare`` runs, ``bench`` the engines, ``tune`` a study's
+settings with Optuna and ``autotune`` a new path.
 
 Importing this module is cheap: pandas, matplotlib and the config layer are imported by
 the commands that use them, so ``curvtrack --help`` starts fast.
@@ -198,7 +199,7 @@ def _positive_float(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a number, but got {text!r}") from None
     if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, but got {text}")
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, but got {text!r}")
     return value
 
 

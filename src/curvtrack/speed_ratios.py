@@ -148,7 +148,9 @@ def speed_ratios(
     tx, ty = float(parts[0]), float(parts[1])  # type: ignore[arg-type]
     norm = math.hypot(tx, ty)
     if not math.isclose(norm, 1.0, rel_tol=1e-6):
-        raise ValueError(f"`tangent` must be a unit vector, but got |tangent| = {norm!r}.")
+        raise ValueError(
+            f"`tangent` must be a unit vector, but got tangent=({tx!r}, {ty!r}) (norm {norm!r})."
+        )
     return rr_speed_ratios(
         float(l1), float(l2), float(lam), float(mu), tx / norm, ty / norm, float(curvature)
     )

@@ -364,7 +364,9 @@ class DesiredPath(ABC):
         return u
 
     def sample(self, num: int = 400) -> tuple[list[float], list[float]]:
-        """``num`` points along the path, for drawing."""
+        """``num`` points along the path, for drawing (its two ends among them)."""
+        if isinstance(num, bool) or not isinstance(num, int) or num < 2:
+            raise ValueError(f"`num >= 2` must hold (a whole number), but got {num=!r}.")
         us = [self.u_start + (self.u_end - self.u_start) * k / (num - 1) for k in range(num)]
         pts = [self.point(u) for u in us]
         return [p[0] for p in pts], [p[1] for p in pts]

@@ -9,6 +9,8 @@ from curvtrack._numbers import require_length, require_numbers
 from curvtrack.paths._checks import require_finite
 from curvtrack.paths.base import DesiredPath
 
+__all__ = ["MAX_COEFFICIENTS", "PolynomialPath"]
+
 #: The most coefficients a polynomial path may have (degree 15).
 MAX_COEFFICIENTS = 16
 
@@ -90,10 +92,6 @@ class PolynomialPath(DesiredPath):
         # The base class's hypot of (x', y'), with y' alone evaluated.
         s = self.sigma
         return math.hypot(s, s * _horner(self._horner[1], s * u))
-
-    @property
-    def x_range(self) -> tuple[float, float]:
-        return self.x_start, self.x_end
 
 
 def _horner(coeffs: tuple[float, ...], x: float) -> float:

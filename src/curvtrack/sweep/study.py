@@ -108,7 +108,9 @@ class Study:
     metric: str = "steps"
     direction: str = "minimize"
     tune: Mapping[str, Any] | None = None
-    _points: list[dict[str, Value]] = field(default_factory=list, repr=False)
+    # A cache of the design's points: not part of what the study is (two studies of one
+    # file were unequal once one had made them).
+    _points: list[dict[str, Value]] = field(default_factory=list, repr=False, compare=False)
 
     @property
     def parameter_names(self) -> list[str]:

@@ -6,7 +6,9 @@ the fewest steps subject to the maximum position error and full coverage.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from curvtrack._numbers import MAX_LENGTH
@@ -17,8 +19,7 @@ from curvtrack.tune.spec import check_sampler_seed
 
 __all__ = ["AUTOTUNE_RANGES", "MIN_COVERAGE", "autotune_study"]
 
-#: The default search space: every Table 1 parameter. ``{e}`` is the --max-error bound.
-AUTOTUNE_RANGES: dict[str, dict[str, Any]] = {
+_RANGES: dict[str, dict[str, Any]] = {
     "tracker.position_error_limit": {"low": 0.1, "high": 1.5, "scale_by_max_error": True},
     "tracker.tangential_error_limit_deg": {"low": 1.0, "high": 15.0},
     "tracker.speed_ratio_limit": {"low": 2.0, "high": 200.0, "log": True},
@@ -28,6 +29,12 @@ AUTOTUNE_RANGES: dict[str, dict[str, Any]] = {
     "tracker.curvature_rate_limit": {"low": 1e-7, "high": 1e-2, "log": True},
     "tracker.theta_gain": {"low": 0.1, "high": 1.0},
 }
+#: The search space: every Table 1 parameter. A range with ``scale_by_max_error`` is in
+#: multiples of the --max-error bound. Read-only: it is what autotune searches, and the
+#: README's table states it.
+AUTOTUNE_RANGES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
+    {key: MappingProxyType(spec) for key, spec in _RANGES.items()}
+)
 #: "Full coverage": the run must traverse this fraction of the reachable path. Runs that end
 #: at the workspace boundary stop a fraction of a millimetre short of it.
 MIN_COVERAGE = 0.99

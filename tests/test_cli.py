@@ -296,9 +296,29 @@ def test_unreachable_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
 
 
 def test_initial_pose_off_the_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The message names the pose, where it puts C, how far that is from the path (here
+    against a brute-force distance to the cubic) and the limit it breaks."""
+    import numpy as np
+
     argv = ["track", str(TABLE1), "--set", "mechanism.mu0_deg=60", "--out", str(tmp_path / "o")]
     assert main(argv) == 2
-    _assert_one_line_error(capsys.readouterr().err)
+    err = capsys.readouterr().err
+    _assert_one_line_error(err)
+    found = re.fullmatch(
+        r"curvtrack: error: mechanism: the initial pose lambda0_deg=-10\.0, mu0_deg=60\.0 puts "
+        r"C at \(([\d.]+), ([\d.]+)\) mm, ([\d.]+) mm from the path, more than "
+        r"tracker\.position_error_limit=10\.0 mm\n",
+        err,
+    )
+    assert found is not None, err
+    cx, cy, distance = (float(g) for g in found.groups())
+    lam, mu = math.radians(-10.0), math.radians(60.0)
+    assert cx == pytest.approx(500.0 * (math.cos(lam) + math.cos(lam + mu)), abs=1e-3)
+    assert cy == pytest.approx(500.0 * (math.sin(lam) + math.sin(lam + mu)), abs=1e-3)
+    x = np.linspace(-300.0, 984.81, 2_000_001)
+    y = 946.4 - 1e-3 * x + 1e-5 * x**2 - 1e-6 * x**3
+    assert distance == pytest.approx(float(np.hypot(x - cx, y - cy).min()), abs=1e-3)
+    assert not (tmp_path / "o").exists()
 
 
 def test_unwritable_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -319,36 +319,81 @@ def test_summary_figures_are_the_logs(paper_run: TrackResult) -> None:
 
 
 @pytest.mark.parametrize(
-    ("change", "message"),
+    ("change", "error", "message"),
     [
-        ({"position_error_limit": 0.0}, r"`position_error_limit > 0` must hold"),
-        ({"tangential_error_limit_deg": -1.0}, r"`tangential_error_limit_deg > 0` must hold"),
-        ({"curvature_limit": math.nan}, r"`curvature_limit > 0` must hold"),
-        ({"max_steps": 0}, r"`1 <= max_steps <= 1000000000` must hold"),
+        (
+            {"position_error_limit": 0.0},
+            ValueError,
+            r"^`position_error_limit > 0` must hold, but got position_error_limit=0\.0\.$",
+        ),
+        (
+            {"tangential_error_limit_deg": -1.0},
+            ValueError,
+            r"^`tangential_error_limit_deg > 0` must hold, but got "
+            r"tangential_error_limit_deg=-1\.0\.$",
+        ),
+        (
+            {"curvature_limit": math.nan},
+            ValueError,
+            r"^`curvature_limit > 0` must hold, but got curvature_limit=nan\.$",
+        ),
+        (
+            {"max_steps": 0},
+            ValueError,
+            r"^`1 <= max_steps <= 1000000000` must hold, but got max_steps=0\.$",
+        ),
         # A count past 64 bits ran in the reference and as 0 steps, "ok", in a sweep.
-        ({"max_steps": 2**63 - 1}, r"`1 <= max_steps <= 1000000000` must hold"),
-        ({"increment_small_deg": 2.0}, r"`increment_small_deg <= increment_large_deg` must hold"),
-        ({"boundary_margin": -1.0}, r"`boundary_margin >= 0` must hold"),
+        (
+            {"max_steps": 2**63 - 1},
+            ValueError,
+            r"^`1 <= max_steps <= 1000000000` must hold, but got max_steps=9223372036854775807\.$",
+        ),
+        (
+            {"increment_small_deg": 2.0},
+            ValueError,
+            r"^`increment_small_deg <= increment_large_deg` must hold, but got "
+            r"\(increment_small_deg=2\.0, increment_large_deg=1\.5\)\.$",
+        ),
+        (
+            {"boundary_margin": -1.0},
+            ValueError,
+            r"^`boundary_margin >= 0` must hold, but got boundary_margin=-1\.0\.$",
+        ),
         (
             {"approach_tangent": "sideways"},
+            ValueError,
             r"^`approach_tangent` must be one of current, desired, but got "
             r"approach_tangent='sideways'\.$",
         ),
-        ({"max_steps": True}, r"^`max_steps` must be a whole number, but got max_steps=True\.$"),
-        ({"theta_gain": "0.5"}, r"^`theta_gain` must be a number, but got theta_gain='0\.5'\.$"),
+        (
+            {"max_steps": True},
+            TypeError,
+            r"^`max_steps` must be a whole number, but got max_steps=True\.$",
+        ),
+        (
+            {"theta_gain": "0.5"},
+            TypeError,
+            r"^`theta_gain` must be a number, but got theta_gain='0\.5'\.$",
+        ),
         # A gain of 1e308 overflowed the corrected tangent's angle (a traceback in the
         # reference, an "ok" run in the fast engine).
         (
             {"theta_gain": 1e308},
+            ValueError,
             r"^`theta_gain <= 1` must hold \(a fraction of the tangential error\), but got "
             r"theta_gain=1e\+308\.$",
         ),
-        ({"step_rule_lookahead": None}, r"^`step_rule_lookahead` must be a number, but got "),
+        (
+            {"step_rule_lookahead": None},
+            TypeError,
+            r"^`step_rule_lookahead` must be a number, but got step_rule_lookahead=None\.$",
+        ),
     ],
 )
-def test_settings_are_validated(change: dict, message: str) -> None:
-    with pytest.raises((TypeError, ValueError), match=message):
+def test_settings_are_validated(change: dict, error: type[Exception], message: str) -> None:
+    with pytest.raises(error, match=message) as info:
         replace(TrackerSettings(), **change)
+    assert type(info.value) is error
 
 
 def test_numpy_scalars_are_numbers_to_the_settings() -> None:

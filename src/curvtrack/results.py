@@ -19,7 +19,14 @@ if TYPE_CHECKING:
     from curvtrack.mechanisms.base import Mechanism
     from curvtrack.paths.base import DesiredPath
 
-__all__ = ["StepLog", "TrackResult", "TrackSummary", "build_summary"]
+__all__ = [
+    "STEP_COLUMNS",
+    "StepLog",
+    "TrackResult",
+    "TrackSummary",
+    "build_summary",
+    "build_summary_columns",
+]
 
 STEP_COLUMNS = (
     "step",

@@ -12,6 +12,8 @@ from typing import Protocol, runtime_checkable
 
 from curvtrack.speed_ratios import SpeedRatios, speed_ratios_from_partials
 
+__all__ = ["JointSpaceSpeedRatios", "Mechanism"]
+
 
 @runtime_checkable
 class Mechanism(Protocol):

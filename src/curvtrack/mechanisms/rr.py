@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from curvtrack._numbers import is_number, require_length
 from curvtrack.speed_ratios import SpeedRatios, rr_speed_ratios
 
+__all__ = ["RRArm", "UnreachableError"]
+
 
 class UnreachableError(ValueError):
     """A point lies outside the annulus the arm can reach."""

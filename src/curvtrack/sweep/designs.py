@@ -189,10 +189,10 @@ class Range:
             values = np.array([math.exp(v) for v in inner.tolist()])
         else:
             values = self.low + units * (self.high - self.low)
-        if self.step is not None:
-            count = math.floor((self.high - self.low) / self.step + 1e-9)
-            # np.rint rounds half to even, as round() does.
-            values = self.low + np.minimum(np.rint((values - self.low) / self.step), count) * (
+        size = self.grid_size()
+        if self.step is not None and size is not None:
+            # np.rint rounds half to even, as round() does; the last step is the grid's.
+            values = self.low + np.minimum(np.rint((values - self.low) / self.step), size - 1) * (
                 self.step
             )
         if self.integer:

@@ -191,8 +191,8 @@ def test_sampled_design_runs_and_is_reproducible(
         (
             "name: x\nbase: {configs}/paper_table1.yaml\n"
             "parameters:\n  tracker.initial_driving: {{low: 1, high: 2, num: 2}}\n",
-            r"^parameters\.tracker\.initial_driving: a range gives numbers, but expected "
-            r"'lambda' or 'mu', got 1\.0 \(float\); give a list of the values$",
+            r"^parameters\.tracker\.initial_driving: a range gives numbers, but "
+            r"initial_driving takes one of lambda, mu; give a list of the values$",
         ),
         (
             "name: x\nbase: {configs}/paper_table1.yaml\n"

@@ -19,6 +19,7 @@ __all__ = [
     "StepRuleMeasure",
     "TangentEstimate",
     "TrackerSettings",
+    "choices_of",
     "is_uniform",
     "valid_settings",
 ]
@@ -218,3 +219,10 @@ _ENUMS: dict[str, type[StrEnum]] = {
     "step_rule_measure": StepRuleMeasure,
     "tangent_estimate": TangentEstimate,
 }
+
+
+def choices_of(key: str) -> tuple[str, ...] | None:
+    """The names a setting takes when it is an open choice (``initial_driving``, ...);
+    None for a number."""
+    enum = _ENUMS.get(key)
+    return None if enum is None else tuple(str(e.value) for e in enum)

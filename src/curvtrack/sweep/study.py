@@ -726,7 +726,7 @@ def _check_keys(study: Study) -> None:
     import dataclasses
 
     from curvtrack.config import TRACKER_KEYS
-    from curvtrack.settings import TrackerSettings
+    from curvtrack.settings import TrackerSettings, choices_of
 
     fields = dataclasses.fields(TrackerSettings)
     whole = {f"{_TRACKER_PREFIX}{f.name}" for f in fields if f.type in (int, "int")}
@@ -738,8 +738,20 @@ def _check_keys(study: Study) -> None:
                 "give the range `int: true`"
             )
     for p in study.parameters:
-        if isinstance(p, Range):
-            # A number where the key takes a name (or a list): every run would fail.
+        if not isinstance(p, Range):
+            continue
+        # A number where the key takes a name (or a list): every run would fail.
+        field = p.name[len(_TRACKER_PREFIX) :]
+        if p.name.startswith(_TRACKER_PREFIX) and field in TRACKER_KEYS:
+            choices = choices_of(field)  # the others are numbers (whole ones checked above)
+            if choices is not None:
+                raise StudyError(
+                    f"parameters.{p.name}: a range gives numbers, but {field} takes one of "
+                    f"{', '.join(choices)}; give a list of the values"
+                )
+        else:
+            # Known only to the config's validation (a mechanism's or a path's key): a
+            # value of the range tried on the base, as the run would be.
             raw = study.config_for({p.name: p.from_unit(0.0)}, study.paths[0][1])
             try:
                 config_from_dict(raw, origin=study.name)

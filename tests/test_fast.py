@@ -15,7 +15,7 @@ from curvtrack.mechanisms import RRArm
 from curvtrack.paths import CirclePath, LinePath, PolynomialPath, WaypointsPath
 from curvtrack.paths.base import DesiredPath
 from curvtrack.settings import TrackerSettings
-from curvtrack.tracker import InitialPoseError, track
+from curvtrack.tracker import InitialPoseError, SingularPoseError, track
 
 ARM = RRArm(l1=500.0, l2=500.0)
 PAPER_X_START = 500.0 * (math.cos(math.radians(-10.0)) + math.cos(math.radians(10.0)))
@@ -363,3 +363,132 @@ def test_the_notice_of_a_load_is_cancelled_once_it_is_done(monkeypatch: pytest.M
     events.clear()
     fast.load_compiled()  # no notice asked for: no timer
     assert events == [("load",)]
+
+
+def _singular_cases() -> list[tuple[str, RRArm, DesiredPath, TrackerSettings, float, float]]:
+    """Starts and runs at singular poses, found by fuzzing the two engines against each
+    other over the settings' whole ranges (480,000 draws; every other run agreed)."""
+    arm = RRArm(l1=500.0, l2=500.0)
+    lam = 0.02
+    cx, cy = arm.position(lam, 0.0)  # stretched, and a rounding inside the reach
+    folded = RRArm(l1=300.0, l2=700.0)
+    lam_f = -0.7122071554540356
+    fx, fy = folded.position(lam_f, -math.pi)
+    dwell = TrackerSettings(
+        position_error_limit=0.0663796873672911,
+        tangential_error_limit_deg=180.0,
+        speed_ratio_limit=1.7e308,  # never switches the driving variable
+        increment_large_deg=0.10537385683988025,
+        increment_small_deg=0.10537385683988025,
+        curvature_limit=8.213879493053753,
+        curvature_rate_limit=4.6088458197773797e-10,
+        theta_gain=0.999999,
+        max_steps=300,
+        initial_driving="mu",
+        boundary_margin=0.0,
+    )
+    chord = TrackerSettings(
+        position_error_limit=339497852.6768988,  # C at the base, far from the path
+        tangential_error_limit_deg=2.552354786911411e-06,
+        speed_ratio_limit=2.147515895461484e-12,
+        increment_large_deg=0.0019547351505077464,
+        increment_small_deg=0.0001,
+        curvature_limit=0.9580933029728065,
+        curvature_rate_limit=1.1448124347884706e-05,
+        theta_gain=1e-12,
+        max_steps=5,
+        initial_driving="mu",
+        tangent_estimate="chord",
+        boundary_margin=0.0,
+    )
+    return [
+        # C on the edge of the reach, margin 0: the fast engine ran it.
+        ("edge", arm, LinePath((999.0, 0.0), (500.0, 300.0)), TrackerSettings(), 0.0, 0.0),
+        # mu0 = 0 exactly: NaN ratios, NaN angles that passed the branch test; the
+        # reference ran on to max_steps with a coverage of 1. Folded, mu0 = -pi (whose sine
+        # is not 0): NaN ratios at the first correction point.
+        (
+            "stretched",
+            arm,
+            LinePath((cx, cy), (0.5 * cx, 0.5 * cy + 100.0)),
+            TrackerSettings(max_steps=50),
+            lam,
+            0.0,
+        ),
+        (
+            "folded",
+            folded,
+            LinePath((fx, fy), (fx, fy + 300.0)),
+            TrackerSettings(max_steps=50, initial_driving="mu"),
+            lam_f,
+            -math.pi,
+        ),
+        # From a regular pose (88 mm inside the reach), mu driving through a dwell of
+        # lambda (no switch): lambda grew to 1e20, then NaN (a ValueError deep in the
+        # circle's search).
+        (
+            "dwell",
+            arm,
+            CirclePath((-11.961159816863361, -87.76377043856156), 0.09054377092622067, 0.0, -360.0),
+            dwell,
+            -0.22312597904443404,
+            -2.9642355780291525,
+        ),
+        # Folded at the base: C does not move, and the chord divided by zero.
+        (
+            "still",
+            arm,
+            CirclePath(
+                (44.26828044286007, -391.52166920821963),
+                473.7662326891453,
+                -298.93728470607283,
+                289.00997844508686,
+            ),
+            chord,
+            1.376994752300996,
+            -math.pi,
+        ),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("case", "error", "message"),
+    [
+        ("edge", InitialPoseError, r"on the edge of the arm's reach"),
+        (
+            "stretched",
+            InitialPoseError,
+            r"with the arm stretched or folded \(mu0 = 0 deg\), a singular pose$",
+        ),
+        (
+            "folded",
+            SingularPoseError,
+            r"^the run reached a singular pose at step 0 \(lambda = -40\.8065 deg, mu = -180 "
+            r"deg\): the speed ratios at the correction point are not finite$",
+        ),
+        (
+            "dwell",
+            SingularPoseError,
+            r"^the run reached a singular pose at step 9 \(lambda = 7\.86165e\+21 deg, mu = "
+            r"-170\.576 deg\): the speed ratios at the correction point are not finite$",
+        ),
+        (
+            "still",
+            SingularPoseError,
+            r"^the run reached a singular pose at step 4 \(lambda = 78\.8882 deg, mu = -180 deg\): "
+            r"C does not move, so its direction of motion, and the tangential error, are not "
+            r"defined$",
+        ),
+    ],
+)
+def test_a_singular_pose_is_an_error_of_the_reference_and_left_to_it_by_the_fast_engine(
+    case: str, error: type[Exception], message: str
+) -> None:
+    """Both engines end such a run alike: the reference with an error that says so, the
+    fast engine by leaving the run to it (a sweep then records the reference's error)."""
+    (found,) = [c for c in _singular_cases() if c[0] == case]
+    _, arm, path, settings, lam0, mu0 = found
+    with pytest.raises(error, match=message):
+        track(arm, path, settings, lam0, mu0)
+    summary, _ = fast.trace(arm, path, settings, lam0, mu0)
+    assert summary is None

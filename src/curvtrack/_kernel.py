@@ -807,6 +807,10 @@ def track_one(P, l1, l2, st, out, trace, start, work):  # type: ignore[no-untype
         out[R_STATUS] = INITIAL_POSE
         return
     branch0 = _branch(mu)
+    if branch0 == 0 or not _margin_over(l1, l2, cx, cy, 0.0, True):
+        # The reference's singular starts: on the edge of the reach, or stretched or folded.
+        out[R_STATUS] = INITIAL_POSE
+        return
 
     driving = 1 if st[S_MU_FIRST] != 0.0 else 0  # 0: lambda, 1: mu
     corr_lambda = corr_mu = 0
@@ -861,6 +865,9 @@ def track_one(P, l1, l2, st, out, trace, start, work):  # type: ignore[no-untype
                 base_d, base_o, r1, r2 = lam, mu, n, n_p
             else:
                 base_d, base_o, r1, r2 = mu, lam, m, m_p
+            if not (math.isfinite(r1) and math.isfinite(r2)):
+                out[R_STATUS] = UNHANDLED  # the reference raises SingularPoseError
+                return
             p0, p1, p2, p3 = _partials(l1, l2, lam, mu)
             if driving == 0:
                 dx, dy = p0 + r1 * p2, p1 + r1 * p3
@@ -910,6 +917,9 @@ def track_one(P, l1, l2, st, out, trace, start, work):  # type: ignore[no-untype
             new_lam, new_mu = d_new, o_new
         else:
             new_lam, new_mu = o_new, d_new
+        if not (math.isfinite(new_lam) and math.isfinite(new_mu)):
+            out[R_STATUS] = UNHANDLED  # the reference raises SingularPoseError
+            return
         if _branch(new_mu) != branch0:
             termination = WORKSPACE_BOUNDARY
             break
@@ -939,7 +949,7 @@ def track_one(P, l1, l2, st, out, trace, start, work):  # type: ignore[no-untype
                 vx, vy = p2 + slope * p0, p3 + slope * p1
             vx, vy = sign * vx, sign * vy
         norm = hypot(vx, vy)
-        if norm == 0.0:  # the reference raises ZeroDivisionError: leave the run to it
+        if norm == 0.0:  # the reference raises SingularPoseError: leave the run to it
             out[R_STATUS] = UNHANDLED
             return
         vx, vy = vx / norm, vy / norm

@@ -458,12 +458,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _exit_code(exc.code)
     try:
         # The input errors a command may raise, all reported in one line.
-        from curvtrack.config import ConfigError
-        from curvtrack.mechanisms.rr import UnreachableError
+        from curvtrack.config import RUN_ERRORS
         from curvtrack.sweep.designs import StudyError, WorkerLost
-        from curvtrack.tracker import InitialPoseError
 
-        input_errors = (ConfigError, InitialPoseError, UnreachableError, StudyError)
+        input_errors: tuple[type[Exception], ...] = (*RUN_ERRORS, StudyError)
         try:
             with warnings.catch_warnings():
                 # A library's warning (scipy's, on a Sobol design of 1,000 samples, say) in

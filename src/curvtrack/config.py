@@ -61,7 +61,7 @@ from pydantic import (
 from curvtrack._numbers import beyond
 from curvtrack.mechanisms.rr import RRArm, UnreachableError
 from curvtrack.settings import TrackerSettings
-from curvtrack.tracker import InitialPoseError, track
+from curvtrack.tracker import InitialPoseError, SingularPoseError, track
 
 if TYPE_CHECKING:
     from curvtrack.mechanisms.base import Mechanism
@@ -1091,6 +1091,16 @@ def build_run(config: TrackConfig) -> RunSetup:
             f"than tracker.position_error_limit={settings.position_error_limit!r} mm",
         )
     return RunSetup(mechanism=arm, path=path, settings=settings, lam0=placed.lam0, mu0=placed.mu0)
+
+
+#: What a run of a config may raise for the config's own faults (its message says what is
+#: wrong); anything else is a bug.
+RUN_ERRORS: tuple[type[Exception], ...] = (
+    ConfigError,
+    InitialPoseError,
+    SingularPoseError,
+    UnreachableError,
+)
 
 
 def run_track(config: TrackConfig) -> TrackResult:

@@ -28,7 +28,7 @@ from curvtrack.settings import (
     TrackerSettings,
 )
 
-__all__ = ["InitialPoseError", "Termination", "reachable_length", "track"]
+__all__ = ["InitialPoseError", "SingularPoseError", "Termination", "reachable_length", "track"]
 
 
 class Termination(StrEnum):
@@ -40,7 +40,13 @@ class Termination(StrEnum):
 
 
 class InitialPoseError(ValueError):
-    """The initial pose puts C too far from the desired path to start tracking."""
+    """The initial pose puts C too far from the desired path to start tracking, or on the
+    edge of the reach, a singular pose."""
+
+
+class SingularPoseError(ValueError):
+    """A run reached a singular pose of the arm, where the coordination breaks down: the
+    speed ratios are not finite (the joint angles become NaN), or C does not move."""
 
 
 def reachable_length(path: DesiredPath, mechanism: Mechanism) -> float:
@@ -155,6 +161,13 @@ def track(
             f"from the desired path, more than position_error_limit={limit_e}"
         )
     branch0 = mechanism.branch(lam, mu)
+    if branch0 == 0:
+        # Stretched or folded (mu = 0 or pi) with C a rounding inside the reach: its speed
+        # ratios are not finite, and NaN angles would pass the branch test below.
+        raise InitialPoseError(
+            f"the initial pose puts C at ({cx:.3f}, {cy:.3f}) mm with the arm stretched or "
+            f"folded (mu0 = {math.degrees(mu0):.6g} deg), a singular pose"
+        )
     log = StepLog()
     rows: list[tuple[Any, ...]] = []  # the steps, for ``log.extend``
     add_row = rows.append
@@ -208,6 +221,13 @@ def track(
                 base_d, base_o, r1, r2 = lam, mu, n, n_p
             else:
                 base_d, base_o, r1, r2 = mu, lam, m, m_p
+            if not (math.isfinite(r1) and math.isfinite(r2)):
+                # Neither driving variable has finite ratios: no coordination from here.
+                raise SingularPoseError(
+                    f"the run reached a singular pose at step {step} (lambda = "
+                    f"{math.degrees(lam):.6g} deg, mu = {math.degrees(mu):.6g} deg): the speed "
+                    "ratios at the correction point are not finite"
+                )
             # Section 3.1: the increment sign makes C advance along the corrected tangent.
             p = partials(lam, mu)
             if lam_drives:
@@ -244,6 +264,15 @@ def track(
             new_lam, new_mu = d_new, o_new
         else:
             new_lam, new_mu = o_new, d_new
+        if not (math.isfinite(new_lam) and math.isfinite(new_mu)):
+            # Past a dwell the speed ratios grow without bound (with no switch of the
+            # driving variable to stop them) and the angles leave the floats.
+            raise SingularPoseError(
+                f"the run reached a singular pose after step {step} (lambda = "
+                f"{math.degrees(lam):.6g} deg, mu = {math.degrees(mu):.6g} deg): the next "
+                f"joint angles are not finite; a lower speed_ratio_limit (now {ratio_limit!r}) "
+                "switches the driving variable before such a pose"
+            )
         if branch_of(new_lam, new_mu) != branch0:
             termination = Termination.WORKSPACE_BOUNDARY
             break
@@ -274,6 +303,12 @@ def track(
                 vx, vy = p[2] + slope * p[0], p[3] + slope * p[1]
             vx, vy = sign * vx, sign * vy
         norm = math.hypot(vx, vy)
+        if norm == 0.0:
+            raise SingularPoseError(
+                f"the run reached a singular pose at step {step} (lambda = "
+                f"{math.degrees(lam):.6g} deg, mu = {math.degrees(mu):.6g} deg): C does not "
+                "move, so its direction of motion, and the tangential error, are not defined"
+            )
         vx, vy = vx / norm, vy / norm
         theta = math.atan2(e.tx * vy - e.ty * vx, e.tx * vx + e.ty * vy)
         # C at the edge of the workspace, or E where the arm cannot follow: the end. This is

@@ -194,13 +194,11 @@ def load_run(ref: RunRef) -> TrackResult:
 
 def _redo(ref: RunRef) -> tuple[TrackResult | None, str]:
     """``ref``'s run, or None and why its config cannot run, in one line."""
-    from curvtrack.config import ConfigError, config_from_dict, run_track
-    from curvtrack.mechanisms.rr import UnreachableError
-    from curvtrack.tracker import InitialPoseError
+    from curvtrack.config import RUN_ERRORS, config_from_dict, run_track
 
     try:
         return run_track(config_from_dict(ref.config, origin=ref.label)), ""
-    except (ConfigError, InitialPoseError, UnreachableError) as exc:
+    except RUN_ERRORS as exc:
         return None, _line(exc)
 
 

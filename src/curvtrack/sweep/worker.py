@@ -14,9 +14,7 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
-from curvtrack.config import ConfigError, config_from_dict, config_text, file_stamp, run_track
-from curvtrack.mechanisms.rr import UnreachableError
-from curvtrack.tracker import InitialPoseError
+from curvtrack.config import RUN_ERRORS, config_from_dict, config_text, file_stamp, run_track
 
 __all__ = [
     "ENGINES",
@@ -28,9 +26,6 @@ __all__ = [
     "start_worker",
     "watch_parent",
 ]
-
-#: What a run of a bad config raises: its message says what is wrong (see ``run_one``).
-_INPUT_ERRORS = (ConfigError, InitialPoseError, UnreachableError)
 
 #: ``fast``: the fast engine, and the reference for every run it cannot take;
 #: ``reference``: the reference engine for every run.
@@ -84,7 +79,7 @@ def run_one(run_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
     except Exception as exc:
         # The input's faults in their own words, as the expansion gives its errors; any
         # other error (a bug) with its type, which its message may not say.
-        said = str(exc) if isinstance(exc, _INPUT_ERRORS) else f"{type(exc).__name__}: {exc}"
+        said = str(exc) if isinstance(exc, RUN_ERRORS) else f"{type(exc).__name__}: {exc}"
         row.update(status="failed", error=said.splitlines()[0])
     else:
         row.update(summary)

@@ -218,10 +218,10 @@ def _add_out_and_plot(parser: argparse.ArgumentParser, default_out: str, figures
 def _workers(text: str) -> int:
     from curvtrack._cpus import limit_reason, max_workers
 
-    value = _positive_int(text)
-    if value > max_workers():
+    value, limit = _positive_int(text), max_workers()
+    if value > limit:
         raise argparse.ArgumentTypeError(
-            f"must be at most {max_workers()} ({limit_reason()}), but got {value}"
+            f"must be at most {limit} ({limit_reason()}), but got {value}"
         )
     return value
 

@@ -97,6 +97,13 @@ def _rotate(tx: float, ty: float, angle: float) -> tuple[float, float]:
     return c * tx - s * ty, s * tx + c * ty
 
 
+def _singular(when: str, lam: float, mu: float, why: str) -> SingularPoseError:
+    return SingularPoseError(
+        f"the run reached a singular pose {when} (lambda = {math.degrees(lam):.6g} deg, "
+        f"mu = {math.degrees(mu):.6g} deg): {why}"
+    )
+
+
 def _abs_or_inf(value: float) -> float:
     return abs(value) if math.isfinite(value) else math.inf
 
@@ -223,10 +230,11 @@ def track(
                 base_d, base_o, r1, r2 = mu, lam, m, m_p
             if not (math.isfinite(r1) and math.isfinite(r2)):
                 # Neither driving variable has finite ratios: no coordination from here.
-                raise SingularPoseError(
-                    f"the run reached a singular pose at step {step} (lambda = "
-                    f"{math.degrees(lam):.6g} deg, mu = {math.degrees(mu):.6g} deg): the speed "
-                    "ratios at the correction point are not finite"
+                raise _singular(
+                    f"at step {step}",
+                    lam,
+                    mu,
+                    "the speed ratios at the correction point are not finite",
                 )
             # Section 3.1: the increment sign makes C advance along the corrected tangent.
             p = partials(lam, mu)
@@ -267,11 +275,13 @@ def track(
         if not (math.isfinite(new_lam) and math.isfinite(new_mu)):
             # Past a dwell the speed ratios grow without bound (with no switch of the
             # driving variable to stop them) and the angles leave the floats.
-            raise SingularPoseError(
-                f"the run reached a singular pose after step {step} (lambda = "
-                f"{math.degrees(lam):.6g} deg, mu = {math.degrees(mu):.6g} deg): the next "
-                f"joint angles are not finite; a lower speed_ratio_limit (now {ratio_limit!r}) "
-                "switches the driving variable before such a pose"
+            raise _singular(
+                f"after step {step}",
+                lam,
+                mu,
+                "the next joint angles are not finite; a lower "
+                f"speed_ratio_limit (now {ratio_limit!r}) switches the driving variable before "
+                "such a pose",
             )
         if branch_of(new_lam, new_mu) != branch0:
             termination = Termination.WORKSPACE_BOUNDARY
@@ -304,10 +314,12 @@ def track(
             vx, vy = sign * vx, sign * vy
         norm = math.hypot(vx, vy)
         if norm == 0.0:
-            raise SingularPoseError(
-                f"the run reached a singular pose at step {step} (lambda = "
-                f"{math.degrees(lam):.6g} deg, mu = {math.degrees(mu):.6g} deg): C does not "
-                "move, so its direction of motion, and the tangential error, are not defined"
+            raise _singular(
+                f"at step {step}",
+                lam,
+                mu,
+                "C does not move, so its direction of motion, and "
+                "the tangential error, are not defined",
             )
         vx, vy = vx / norm, vy / norm
         theta = math.atan2(e.tx * vy - e.ty * vx, e.tx * vx + e.ty * vy)

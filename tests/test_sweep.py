@@ -143,6 +143,35 @@ def test_failing_runs_are_recorded_and_the_sweep_goes_on(
     assert table.loc[~ok, "steps"].isna().all()
 
 
+def test_a_value_that_fails_only_beside_another_is_a_failed_run_not_bad_input(
+    tmp_path: Path, write_study: Callable[..., Path]
+) -> None:
+    """A large increment of 0.25 deg is below the base's small one (0.5 deg), but not below
+    the study's other small one: only the run that pairs it with 0.5 fails."""
+    study = write_study(
+        """
+        name: pairs
+        base: {configs}/paper_table1.yaml
+        design: {{type: grid}}
+        parameters:
+          tracker.increment_large_deg: [0.25, 1.5]
+          tracker.increment_small_deg: [0.2, 0.5]
+        """,
+    )
+    table = run(study, workers=1, out=tmp_path / "out", progress=False)
+    pairs = zip(
+        table["tracker.increment_large_deg"], table["tracker.increment_small_deg"], strict=True
+    )
+    statuses = zip(pairs, table["status"], strict=True)
+    failed = [pair for pair, status in statuses if status == "failed"]
+    assert failed == [(0.25, 0.5)]
+    assert (
+        table.loc[table["status"] == "failed", "error"]
+        .str.contains("increment_small_deg <= increment_large_deg")
+        .all()
+    )
+
+
 def test_sampled_design_runs_and_is_reproducible(
     tmp_path: Path, write_study: Callable[..., Path]
 ) -> None:
@@ -307,6 +336,61 @@ def test_sampled_design_runs_and_is_reproducible(
             "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: grid}}\n"
             "parameters: {{tracker.theta_gain: {{low: 0.1, high: 0.9, step: 0.1, log: true}}}}\n",
             r"^parameters\.tracker\.theta_gain: `step` cannot be used with `log: true`$",
+        ),
+        # A value no run can take: each of its runs failed (a list of a number and a name
+        # made the column text), and the sweep ended "ok".
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters: {{tracker.position_error_limit: [3, x, 5]}}\n",
+            r"^parameters\.tracker\.position_error_limit\[1\]: `position_error_limit` must be a "
+            r"number, but got position_error_limit='x'\.$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters: {{tracker.position_error_limit: [3, -1]}}\n",
+            r"^parameters\.tracker\.position_error_limit\[1\]: `position_error_limit > 0` must "
+            r"hold, but got position_error_limit=-1\.$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters: {{tracker.approach_tangent: [current, sideways]}}\n",
+            r"^parameters\.tracker\.approach_tangent\[1\]: `approach_tangent` must be one of "
+            r"current, desired, but got approach_tangent='sideways'\.$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: random, samples: 8}}\n"
+            "parameters: {{tracker.theta_gain: {{low: 0.5, high: 2}}}}\n",
+            r"^parameters\.tracker\.theta_gain\.high: `theta_gain <= 1` must hold \(a fraction "
+            r"of the tangential error\), but got theta_gain=2\.0\.$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign: {{type: sobol, samples: 8}}\n"
+            "parameters: {{tracker.tangential_error_limit_deg: {{low: 0, high: 10}}}}\n",
+            r"^parameters\.tracker\.tangential_error_limit_deg\.low: "
+            r"`tangential_error_limit_deg > 0` must hold",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{tracker.max_steps: 50}}\n    - {{tracker.max_steps: 50.5}}\n",
+            r"^design\.runs\[1\]\.tracker\.max_steps: `max_steps` must be a whole number, but "
+            r"got max_steps=50\.5\.$",
+        ),
+        # Past 64 bits: the fast engine ran it as 0 steps, "ok".
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{tracker.max_steps: 99999999999999999999}}\n",
+            r"^design\.runs\[0\]\.tracker\.max_steps: `1 <= max_steps <= 1000000000` must hold",
+        ),
+        # Another key's values are tried on the base config for their type.
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\n"
+            "parameters: {{mechanism.l1: [500, long]}}\n",
+            r"^parameters\.mechanism\.l1\[1\]: expected a number, got 'long' \(str\)$",
+        ),
+        (
+            "name: x\nbase: {configs}/paper_table1.yaml\ndesign:\n  type: list\n  runs:\n"
+            "    - {{mechanism.l1: 500}}\n    - {{mechanism.l2: 480, mechanism.l1: [1]}}\n",
+            r"^design\.runs\[1\]\.mechanism\.l1: ",
         ),
     ],
 )

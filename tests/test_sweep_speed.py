@@ -58,8 +58,8 @@ def _slow(study, spec):  # type: ignore[no-untyped-def]
 def test_quick_expansion_gives_the_full_validations_ids_and_configs(
     write_study: Callable[..., Path],
 ) -> None:
-    """Every kind of tracker value (float, int, open choice, an int for a float, a value
-    a check rejects), on a polynomial and a spline path; and a non-tracker key."""
+    """Every kind of tracker value (float, int, open choice, an int for a float, values
+    a check rejects together), on a polynomial and a spline path; and a non-tracker key."""
     study = load_study(
         write_study(
             """
@@ -71,7 +71,8 @@ def test_quick_expansion_gives_the_full_validations_ids_and_configs(
               tracker.increment_large_deg: {{low: 0.2, high: 3.0}}
               tracker.max_steps: {{low: 20, high: 400, int: true}}
               tracker.approach_tangent: [current, desired]
-              tracker.theta_gain: [0.5, 2, 0.25]
+              tracker.theta_gain: [0.5, 1, 0.25]
+              tracker.increment_small_deg: [0.25, 2.5]
             paths: [{configs}/paths/paper.yaml, {configs}/paths/sine.yaml]
             """
         )
@@ -98,7 +99,7 @@ def test_quick_expansion_gives_the_full_validations_ids_and_configs(
               runs:
                 - {{mechanism.l2: 480.0}}
                 - {{tracker.position_error_limit: 4.0, mechanism.l1: 510.0}}
-                - {{tracker.position_error_limit: -1.0}}  # a value a check rejects
+                - {{tracker.increment_small_deg: 2.0}}  # above the base's large one
                 - {{tracker.initial_driving: mu}}
             """
         )
@@ -646,50 +647,29 @@ def test_rows_held_as_columns_are_given_as_they_are_until_read(tmp_path: Path) -
     assert other.load()["run_id"].tolist() == ["c", "a", "b"]
 
 
-def test_a_parameter_of_values_of_several_types_is_stored_as_text(
-    tmp_path: Path, write_study: Callable[..., Path]
-) -> None:
-    """A list such as ``[100, "x"]`` gives one column of one type: the values' texts (the
-    run of ``"x"`` fails its validation and says so)."""
-    path = write_study(
-        """
-        name: mixed
-        base: {configs}/paper_table1.yaml
-        design: {{type: grid}}
-        parameters:
-          tracker.max_steps: [100, "x", 2.5]
-        """,
-    )
-    table = run_study(load_study(path), workers=1, out=tmp_path / "out", progress=False).table
-    assert table["tracker.max_steps"].tolist() == ["100", "x", "2.5"]
-    assert table["status"].tolist() == ["ok", "failed", "failed"]
-    assert "max_steps" in table["error"].iloc[1]
-    back = pd.read_parquet(tmp_path / "out" / "results.parquet")
-    pd.testing.assert_frame_equal(back, table)
-
-
 def test_a_parameter_of_integers_past_64_bits_is_stored_as_text(
     tmp_path: Path, write_study: Callable[..., Path]
 ) -> None:
-    """``max_steps`` past 64 bits fails its check (it ran as 0 steps, "ok", in the fast
-    engine), and an integer past 64 bits as a limit without an upper bound runs (it is a
-    float to the tracker): the column holds their texts, where writing the table raised
-    OverflowError."""
+    """An integer past 64 bits as a limit without an upper bound runs (it is a float to
+    the tracker), and as an arm's length fails its run (above 1e9 mm): the columns hold
+    the values' texts, where writing the table raised OverflowError."""
     path = write_study(
         """
         name: big
         base: {configs}/paper_table1.yaml
         design: {{type: list, runs: [
-          {{tracker.max_steps: 99999999999999999999, tracker.speed_ratio_limit: 25}},
-          {{tracker.max_steps: 5000, tracker.speed_ratio_limit: 99999999999999999999}}]}}
+          {{mechanism.l1: 99999999999999999999, tracker.speed_ratio_limit: 25}},
+          {{mechanism.l1: 500, tracker.speed_ratio_limit: 99999999999999999999}}]}}
         """,
     )
     table = run_study(load_study(path), workers=1, out=tmp_path / "out", progress=False).table
-    assert table["tracker.max_steps"].tolist() == ["99999999999999999999", "5000"]
+    assert table["mechanism.l1"].tolist() == ["99999999999999999999", "500"]
     assert table["tracker.speed_ratio_limit"].tolist() == ["25", "99999999999999999999"]
     assert table["status"].tolist() == ["failed", "ok"]
-    assert "`1 <= max_steps <= 1000000000` must hold" in table["error"].iloc[0]
+    assert "mechanism.l1" in table["error"].iloc[0]
     assert table["steps"].iloc[1] > 100
+    back = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    pd.testing.assert_frame_equal(back, table)
 
 
 def test_runs_the_compiled_loop_leaves_go_to_the_reference_in_the_fast_lane(

@@ -977,22 +977,22 @@ def test_trials_csv_is_the_same_file_whatever_the_hash_seed(
     assert tables[0].equals(tables[1])
 
 
-def test_a_categorical_of_several_types_is_tuned_and_stored_as_text(
-    write_study: Callable[..., Path], tmp_path: Path
+def test_a_categorical_with_a_value_no_trial_can_take_is_refused(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """``[3, x]``: the trials of ``x`` fail their validation and say so; the table holds
-    the values' texts (storing the first batch raised ArrowInvalid)."""
+    """``[3, x]``: every trial of ``x`` would fail its validation (and make the column
+    text), so the study is bad input, refused before a trial."""
     study = write_study(
         "name: t\nbase: {configs}/paper_table1.yaml\n"
         "parameters: {{tracker.position_error_limit: [3, x]}}\n"
         "tune: {{sampler: {{type: random, seed: 1}}, trials: 6, batch: 2}}\n"
     )
-    outcome = tune(study, out=tmp_path / "o", plot=False)
-    assert len(outcome.per_trial) == 6
-    trials = pd.read_csv(tmp_path / "o" / "trials.csv", dtype={"tracker.position_error_limit": str})
-    assert set(trials["tracker.position_error_limit"]) == {"3", "x"}
-    assert (trials.loc[trials["tracker.position_error_limit"] == "x", "status"] == "failed").all()
-    assert (trials.loc[trials["tracker.position_error_limit"] == "3", "status"] == "ok").all()
+    assert main(["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]) == 2
+    assert capsys.readouterr().err == (
+        "curvtrack: error: parameters.tracker.position_error_limit[1]: `position_error_limit` "
+        "must be a number, but got position_error_limit='x'.\n"
+    )
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("phase", ["ask", "tell"])
@@ -1091,27 +1091,30 @@ def test_workers_beyond_the_trials_start_no_processes(
 def test_a_parameter_of_numbers_and_texts_resumes_over_parts_of_either_type(
     write_study: Callable[..., Path], tmp_path: Path
 ) -> None:
-    """A trial's part holds the one value it drew: a column of texts in one part, of
-    numbers in another, which Arrow would not concatenate (resuming crashed)."""
+    """A trial's part holds the one value it drew: a column of texts in one part (an
+    integer past 64 bits, which Arrow holds as its text), of numbers in another, which
+    Arrow would not concatenate (resuming crashed). The long arm's trials fail at their
+    run (a length above 1e9 mm), not before: its type is a number's."""
     out = tmp_path / "o"
+    huge = 2**70
     drawn: set[object] = set()
     for seed in range(1, 9):
         study = write_study(
             "name: t\nbase: {configs}/paper_table1.yaml\n"
-            "parameters:\n  tracker.position_error_limit: [3, x]\n"
+            f"parameters:\n  mechanism.l1: [500, {huge}]\n"
             f"tune: {{{{trials: 1, sampler: {{{{type: random, seed: {seed}}}}}}}}}\n",
             f"seed{seed}.yaml",
         )
         outcome = tune(study, out=out, plot=False)
-        drawn = set(outcome.trials["tracker.position_error_limit"].astype(str))
-        if drawn == {"3", "x"}:
+        drawn = set(outcome.trials["mechanism.l1"].astype(str))
+        if drawn == {"500", str(huge)}:
             break
-    assert drawn == {"3", "x"}, "no seed drew both values"
-    states = outcome.trials.set_index(outcome.trials["tracker.position_error_limit"].astype(str))
-    assert set(states.loc["x", ["status"]].to_numpy().ravel()) == {"failed"}
-    assert set(states.loc["3", ["status"]].to_numpy().ravel()) == {"ok"}
+    assert drawn == {"500", str(huge)}, "no seed drew both values"
+    states = outcome.trials.set_index(outcome.trials["mechanism.l1"].astype(str))
+    assert set(states.loc[str(huge), ["status"]].to_numpy().ravel()) == {"failed"}
+    assert set(states.loc["500", ["status"]].to_numpy().ravel()) == {"ok"}
     stored = pd.read_parquet(out / "trials.parquet")
-    assert set(stored["tracker.position_error_limit"]) == {"3", "x"}  # one type: texts
+    assert set(stored["mechanism.l1"]) == {"500", str(huge)}  # one type: texts
     assert len(stored) == len(pd.read_csv(out / "trials.csv")) == outcome.trials.shape[0]
 
 

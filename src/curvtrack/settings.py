@@ -21,6 +21,7 @@ __all__ = [
     "TrackerSettings",
     "choices_of",
     "is_uniform",
+    "setting_problem",
     "valid_settings",
 ]
 
@@ -226,3 +227,23 @@ def choices_of(key: str) -> tuple[str, ...] | None:
     None for a number."""
     enum = _ENUMS.get(key)
     return None if enum is None else tuple(str(e.value) for e in enum)
+
+
+#: The settings that bound another, at a value that bounds nothing: a setting's own checks
+#: are then the only ones that can fail.
+_UNBOUNDING = {
+    "increment_small_deg": {"increment_large_deg": 180.0},
+    "increment_large_deg": {"increment_small_deg": math.ulp(0.0)},
+}
+
+
+def setting_problem(key: str, value: Any) -> str | None:
+    """Why ``value`` can be the setting ``key`` in no run, whatever the other settings:
+    its type or its own bounds (the message :class:`TrackerSettings` gives); None when it
+    can be. A study refuses such a value before it runs; the checks between settings
+    (``increment_small_deg <= increment_large_deg``) are left to each run."""
+    try:
+        TrackerSettings(**{**_UNBOUNDING.get(key, {}), key: value})
+    except (TypeError, ValueError) as exc:
+        return str(exc)
+    return None

@@ -30,8 +30,8 @@ __all__ = ["ResultsStore", "atomic_write", "atomic_write_text", "column_array", 
 
 def column_array(values: list[Any]) -> Any:
     """``values`` as one Arrow column: of their type, or of their texts when they have more
-    than one (a parameter such as ``[100, "x"]``, whose run of ``"x"`` fails) or are
-    integers past 64 bits, since a column holds one type."""
+    than one or are integers past 64 bits (a parameter such as ``[500, 2**70]``, whose
+    long run fails), since a column holds one type."""
     import pyarrow as pa
 
     try:

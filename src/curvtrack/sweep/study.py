@@ -719,6 +719,55 @@ def _key_place(study: Study, name: str) -> str:
     return f"design.runs[{first}].{name}"
 
 
+def _given_values(study: Study) -> Iterator[tuple[str, str, Value, bool]]:
+    """Every value the study file gives a varied key: where it gives it, the key, the
+    value, and whether it is a range's end (``low``, ``high``) rather than a listed value
+    (a parameter's list, a list design's run)."""
+    for p in study.parameters:
+        if isinstance(p, Categorical):
+            for j, value in enumerate(p.values):
+                yield f"parameters.{p.name}[{j}]", p.name, value, False
+        else:
+            kind = int if p.integer else float  # an integer range's runs take ints
+            yield f"parameters.{p.name}.low", p.name, kind(p.low), True
+            yield f"parameters.{p.name}.high", p.name, kind(p.high), True
+    if isinstance(study.design, ListDesign):
+        for k, run in enumerate(study.design.runs):
+            for name, value in run.items():
+                yield f"design.runs[{k}].{name}", name, value, False
+
+
+def _check_values(study: Study) -> None:
+    """A value that no run can take is bad input, not a failed run: every run given it
+    would fail alike (and a list of a number and a name makes its column text). A tracker
+    setting's value is checked alone (its type and its own bounds, a range's ends
+    included); another key's listed values are tried on the base config, one of each type,
+    for a value of the wrong type."""
+    from curvtrack.config import TRACKER_KEYS
+    from curvtrack.settings import setting_problem
+
+    checked: set[tuple[str, type, Value]] = set()
+    probes: dict[tuple[str, type], tuple[str, Value]] = {}
+    for where, name, value, range_end in _given_values(study):
+        field = name[len(_TRACKER_PREFIX) :]
+        if name.startswith(_TRACKER_PREFIX) and field in TRACKER_KEYS:
+            if (name, type(value), value) in checked:
+                continue
+            checked.add((name, type(value), value))
+            problem = setting_problem(field, value)
+            if problem is not None:
+                raise StudyError(f"{where}: {problem}")
+        elif not range_end:  # a range of another key is probed in ``_check_keys``
+            probes.setdefault((name, type(value)), (where, value))
+    for (name, _), (where, value) in probes.items():
+        raw = study.config_for({name: value}, study.paths[0][1])
+        try:
+            config_from_dict(raw, origin=study.name)
+        except ConfigError as exc:
+            if exc.wrong_type and exc.key == name:
+                raise StudyError(f"{where}: {exc.problem}") from None
+
+
 def _check_keys(study: Study) -> None:
     """Every varied key must exist in a track config: probe it on the base config with
     each path (a key of the tracker section is known without; a path's key, such as a
@@ -761,6 +810,7 @@ def _check_keys(study: Study) -> None:
                         f"parameters.{p.name}: a range gives numbers, but {exc.problem}; "
                         "give a list of the values"
                     ) from None
+    _check_values(study)
     for name in study.parameter_names:
         if name.startswith(_TRACKER_PREFIX) and name[len(_TRACKER_PREFIX) :] in TRACKER_KEYS:
             continue

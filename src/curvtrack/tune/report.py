@@ -111,8 +111,8 @@ def _plain(value: Any) -> Any:
 
 
 def _write_parquet(frame: pd.DataFrame, file: Path) -> None:
-    """``frame`` as Parquet; a column of values of several types (a parameter such as
-    ``[3, "x"]``) as texts, as the sweep's store keeps it (one column holds one type)."""
+    """``frame`` as Parquet; a column that Arrow cannot hold as one type (an integer past 64
+    bits among others) as texts, as the sweep's store keeps it."""
     import pandas as pd
     import pyarrow as pa
     import pyarrow.parquet as pq

@@ -186,6 +186,8 @@ def fast_setup(config: Mapping[str, Any]) -> tuple[Any, ...] | None:
         # The tracker's defaults: the settings of each run are checked by the caller.
         setup = build_run(config_from_dict({**config, "tracker": {}}))
     except Exception:
+        # Whatever it is, each run meets it again in the reference engine, which records it
+        # as that run's failure with its message; raised here, it would end the sweep.
         return None
     arm, path = setup.mechanism, setup.path
     if not supports(arm, path):

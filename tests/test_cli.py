@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from curvtrack import __version__
-from curvtrack.cli import build_parser, main
+from curvtrack.cli import build_parser, console, main
 from curvtrack.config import load_track_config, packaged_config, run_track
 from curvtrack.reproduce import NOT_REPORTED, PAPER_CONFIGS, PAPER_FIGURES
 
@@ -645,3 +645,20 @@ def test_an_output_folder_that_is_a_dangling_link_names_it(
         f"(see `curvtrack {command} --help`)\n"
     )
     assert not (tmp_path / "gone").exists()
+
+
+def test_the_command_leaves_ctrl_c_at_its_exit_to_the_signals_default(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """After the command's work only the interpreter's exit is left, which joins the
+    sweep's threads: Ctrl-C there printed a traceback from inside ``threading``."""
+    import signal
+
+    monkeypatch.setattr(sys, "argv", ["curvtrack", "--version"])
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert console() == 0
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert capsys.readouterr().out == f"curvtrack {__version__}\n"

@@ -571,12 +571,15 @@ def test_a_sweep_worker_leaves_ctrl_c_to_its_parent(monkeypatch: pytest.MonkeyPa
     import signal
 
     monkeypatch.setattr(worker_module, "watch_parent", lambda parent: None)
-    before = signal.getsignal(signal.SIGINT)
+    before = {n: signal.getsignal(n) for n in (signal.SIGINT, signal.SIGTERM)}
     try:
         worker_module.start_worker(os.getpid(), engine="reference")
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        # SIGTERM, which the command takes as Ctrl-C: a scheduler sends it to every process.
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
     finally:
-        signal.signal(signal.SIGINT, before)
+        for number, handler in before.items():
+            signal.signal(number, handler)
 
 
 def test_a_study_equals_itself_read_again_whether_or_not_its_points_were_made() -> None:

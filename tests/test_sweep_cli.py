@@ -623,6 +623,44 @@ def _worker_processes(pid: int) -> list[str]:
     return found
 
 
+def test_sigterm_stops_a_sweep_as_ctrl_c_does_and_says_so(
+    small_study: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """SIGTERM (a scheduler's request to stop) ended the process at once: no table of the
+    runs done, no word. Now the runs finished are in the table, the status is 128 + 15,
+    and the signal's handler is put back after the command."""
+    from curvtrack.sweep import engine
+
+    real = engine.design_columns
+    sent: list[int] = []
+
+    def terminated(*args: Any, **kwargs: Any) -> Any:
+        # While the runs go: the threads have them, this thread makes the table's columns
+        # (once: the interrupted sweep makes them again for its table).
+        if not sent:
+            sent.append(os.getpid())
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(engine, "design_columns", terminated)
+    before = signal.getsignal(signal.SIGTERM)
+    # A suite run in the background inherits SIGINT ignored: Python's handler, as in a
+    # terminal, for SIGTERM to be taken as Ctrl-C.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        status = main(["sweep", str(small_study), "--out", str(tmp_path / "o"), "--no-plot"])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert (status, capsys.readouterr().err) == (143, "curvtrack: terminated (SIGTERM)\n")
+    assert signal.getsignal(signal.SIGTERM) is before
+    table = pd.read_parquet(tmp_path / "o" / "results.parquet")
+    assert len(table) == 6
+    assert set(table["status"]) <= {"ok", "pending"}
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux's /proc")
 @pytest.mark.parametrize(
     "command",
@@ -632,8 +670,22 @@ def _worker_processes(pid: int) -> list[str]:
     ],
     ids=["sweep", "tune"],
 )
+@pytest.mark.parametrize(
+    ("signum", "expected"),
+    [
+        (signal.SIGINT, (130, "curvtrack: interrupted\n")),
+        # A scheduler's request to stop, sent to every process of the job: the workers
+        # died of it (a lost worker, status 1) and the command ended with nothing written.
+        (signal.SIGTERM, (143, "curvtrack: terminated (SIGTERM)\n")),
+    ],
+    ids=["SIGINT", "SIGTERM"],
+)
 def test_ctrl_c_while_the_workers_start_prints_one_line(
-    command: list[str], write_study: Callable[..., Path], tmp_path: Path
+    command: list[str],
+    signum: signal.Signals,
+    expected: tuple[int, str],
+    write_study: Callable[..., Path],
+    tmp_path: Path,
 ) -> None:
     """Ctrl-C reaches every process of the terminal's group. Workers still importing
     (before their initializer ignores it) each printed a KeyboardInterrupt traceback."""
@@ -659,13 +711,13 @@ def test_ctrl_c_while_the_workers_start_prints_one_line(
             assert time.monotonic() < deadline, "the workers did not start"
             time.sleep(0.005)
         time.sleep(0.2)  # the workers import numpy and the engine for about a second
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, signum)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert (proc.returncode, err.decode()) == (130, "curvtrack: interrupted\n")
+    assert (proc.returncode, err.decode()) == expected
 
 
 def test_a_folder_swept_again_keeps_no_figure_of_the_sweep_before(

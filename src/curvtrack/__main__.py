@@ -2,6 +2,6 @@
 
 import sys
 
-from curvtrack.cli import main
+from curvtrack.cli import console
 
-sys.exit(main())
+sys.exit(console())

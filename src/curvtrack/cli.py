@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,12 +24,42 @@ from curvtrack import __version__
 if TYPE_CHECKING:
     from curvtrack.results import TrackSummary
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "console", "main"]
 
 PROG = "curvtrack"
-#: Exit codes: bad input or a failed write, and an interrupt (128 + SIGINT).
+#: Exit codes: bad input or a failed write, an interrupt (128 + SIGINT) and a request to
+#: terminate (128 + SIGTERM).
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+
+class _TerminateAsInterrupt:
+    """SIGTERM (``kill``, a batch scheduler at the end of a job's time) taken as Ctrl-C
+    for the block: the command stores what is finished and stops as it does on Ctrl-C,
+    where SIGTERM's default ends the process at once, the table and manifest unwritten.
+    It raises SIGINT in this process, so that whatever takes Ctrl-C at that moment takes
+    it (a tuning holds it until its batch is told); ``received`` tells the two apart.
+    Only in the main thread, where Python takes signals."""
+
+    def __init__(self) -> None:
+        self.received = False
+        self._previous: Any = None
+
+    def _take(self, signum: int, frame: Any) -> None:
+        self.received = True
+        signal.raise_signal(signal.SIGINT)
+
+    def __enter__(self) -> _TerminateAsInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGTERM, self._take)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            # None (set outside Python, not to be put back) leaves SIGTERM's default.
+            previous, self._previous = self._previous, None
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -456,6 +488,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"a command is required: one of {', '.join(_subparsers(parser))}")
     except SystemExit as exc:  # --help, --version, usage errors
         return _exit_code(exc.code)
+    termination = _TerminateAsInterrupt()
     try:
         # The input errors a command may raise, all reported in one line.
         from curvtrack.config import RUN_ERRORS
@@ -463,7 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         input_errors: tuple[type[Exception], ...] = (*RUN_ERRORS, StudyError)
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), termination:
                 # A library's warning (scipy's, on a Sobol design of 1,000 samples, say) in
                 # one line, as the errors are, not with a line of its source code.
                 warnings.showwarning = _show_warning
@@ -479,8 +512,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         except OSError as exc:
             return _fail(_os_error_message(exc))
     except KeyboardInterrupt:
+        if termination.received:
+            print(f"{PROG}: terminated (SIGTERM)", file=sys.stderr)
+            return EXIT_TERMINATED
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    return status
+
+
+def console() -> int:
+    """The ``curvtrack`` command and ``python -m curvtrack``: :func:`main` on the command
+    line's arguments. What is left after it is the interpreter's exit, which joins the
+    sweep's threads and worker processes: Ctrl-C there printed a traceback from inside
+    ``threading``. Everything is written by then, so Ctrl-C there ends the process as
+    the signal does by default."""
+    status = main()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
     return status
 
 

@@ -39,7 +39,7 @@ from curvtrack.sweep.study import METRICS, Expansion, QuickRuns, Study, load_stu
 from curvtrack.sweep.worker import (
     ENGINES,
     cached_fast_setup,
-    children_ignore_sigint,
+    children_ignore_stop_signals,
     ready,
     run_batch,
     run_one,
@@ -301,7 +301,7 @@ def _pool(workers: int, engine: str) -> ProcessPoolExecutor:
         initargs=(os.getpid(), engine),
     )
     # Start every worker now, while the study expands (the first submit starts them all).
-    with children_ignore_sigint():
+    with children_ignore_stop_signals():
         _READY[key] = [executor.submit(ready) for _ in range(workers)]
     _POOL[key] = executor
     return executor

@@ -513,6 +513,36 @@ def test_a_worker_that_dies_ends_the_sweep_in_one_line_with_the_finished_runs_ke
     assert set(again.table["status"]) == {"ok"}
 
 
+def test_a_broken_pool_ends_its_threads_when_a_worker_dies_as_a_batch_is_handed_out() -> None:
+    """A worker killed while the pool's feeder thread wrote a batch into the call queue's
+    pipe: the thread wrote on forever into a pipe no process read, and the sweep, its lost
+    worker reported, hung at exit (CPython gh-94777, in Python before 3.11.5)."""
+    import signal
+    import time
+    from concurrent.futures.process import BrokenProcessPool
+
+    from curvtrack.sweep import engine
+
+    engine.close_pool()
+    executor = engine._pool(2, "reference")
+    try:
+        busy = [executor.submit(time.sleep, 3.0) for _ in range(2)]
+        time.sleep(1.0)  # both workers asleep, reading nothing
+        # Three pipes' worth each, more than the call queue holds: the feeder blocks.
+        fed = [executor.submit(len, bytes(200_000)) for _ in range(6)]
+        time.sleep(0.2)
+        os.kill(next(iter(executor._processes)), signal.SIGKILL)
+        with pytest.raises(BrokenProcessPool):
+            busy[0].result(timeout=60)
+        assert all(f.exception(timeout=60) is not None for f in fed)
+    finally:
+        manager = executor._executor_manager_thread
+        engine._discard_pool()
+    assert manager is not None
+    manager.join(timeout=30)
+    assert not manager.is_alive()
+
+
 def test_the_command_line_reports_a_lost_worker_in_one_line_with_status_1(
     grid_study: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -575,8 +605,9 @@ def test_a_sweep_worker_leaves_ctrl_c_to_its_parent(monkeypatch: pytest.MonkeyPa
     try:
         worker_module.start_worker(os.getpid(), engine="reference")
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
-        # SIGTERM, which the command takes as Ctrl-C: a scheduler sends it to every process.
-        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+        # Not SIGTERM, by which a broken pool ends its other workers (they lived on, and
+        # the sweep waited for them at exit).
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     finally:
         for number, handler in before.items():
             signal.signal(number, handler)

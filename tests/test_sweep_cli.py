@@ -674,8 +674,8 @@ def test_sigterm_stops_a_sweep_as_ctrl_c_does_and_says_so(
     ("signum", "expected"),
     [
         (signal.SIGINT, (130, "curvtrack: interrupted\n")),
-        # A scheduler's request to stop, sent to every process of the job: the workers
-        # died of it (a lost worker, status 1) and the command ended with nothing written.
+        # A scheduler's request to stop, sent to every process of the job: the command
+        # ended at once with nothing said, its table unwritten.
         (signal.SIGTERM, (143, "curvtrack: terminated (SIGTERM)\n")),
     ],
     ids=["SIGINT", "SIGTERM"],

@@ -39,7 +39,7 @@ from curvtrack.sweep.study import METRICS, Expansion, QuickRuns, Study, load_stu
 from curvtrack.sweep.worker import (
     ENGINES,
     cached_fast_setup,
-    children_ignore_stop_signals,
+    children_ignore_sigint,
     ready,
     run_batch,
     run_one,
@@ -282,7 +282,27 @@ def _discard_pool() -> None:
     _READY.clear()
     while _POOL:
         _, executor = _POOL.popitem()
+        if getattr(executor, "_broken", False) and sys.version_info < _CLOSES_BROKEN_QUEUE:
+            _unblock_broken(executor)
         executor.shutdown(wait=False, cancel_futures=True)
+
+
+#: The first Python whose broken process pool closes its call queue's read end itself
+#: (CPython gh-94777, backported in July 2023: Debian's 3.11.2 does not, pyenv's 3.11.7
+#: does). Closed by two threads at once, the second close may take a reused descriptor.
+_CLOSES_BROKEN_QUEUE = (3, 11, 5)
+
+
+def _unblock_broken(executor: ProcessPoolExecutor) -> None:
+    """Close this process's read end of a broken pool's call queue, as later Pythons do
+    (:data:`_CLOSES_BROKEN_QUEUE`): a worker killed while the queue's feeder thread was
+    writing a batch left it writing forever into a pipe that no process read, and the
+    sweep, its finished runs stored and the lost worker reported, hung at exit. Closed,
+    the write fails and the thread ends."""
+    queue = getattr(executor, "_call_queue", None)
+    reader = getattr(queue, "_reader", None)
+    if reader is not None:
+        reader.close()
 
 
 def _pool(workers: int, engine: str) -> ProcessPoolExecutor:
@@ -301,7 +321,7 @@ def _pool(workers: int, engine: str) -> ProcessPoolExecutor:
         initargs=(os.getpid(), engine),
     )
     # Start every worker now, while the study expands (the first submit starts them all).
-    with children_ignore_stop_signals():
+    with children_ignore_sigint():
         _READY[key] = [executor.submit(ready) for _ in range(workers)]
     _POOL[key] = executor
     return executor

@@ -19,9 +19,8 @@ from curvtrack.config import RUN_ERRORS, config_from_dict, config_text, file_sta
 __all__ = [
     "ENGINES",
     "cached_fast_setup",
-    "children_ignore_stop_signals",
+    "children_ignore_sigint",
     "fast_setup",
-    "ignore_stop_signals",
     "run_batch",
     "run_one",
     "start_worker",
@@ -213,56 +212,39 @@ def watch_parent(parent: int, interval: float = 0.5) -> None:
     threading.Thread(target=watch, name="curvtrack-watch-parent", daemon=True).start()
 
 
-#: The signals a worker process leaves to its parent: Ctrl-C, and SIGTERM, which the
-#: ``curvtrack`` command takes as Ctrl-C (a scheduler sends it to every process of a job,
-#: and a worker ended by it could end the sweep as a lost worker first).
-STOP_SIGNALS = ("SIGINT", "SIGTERM")
-
-
-def ignore_stop_signals() -> None:
-    """In a worker process: leave :data:`STOP_SIGNALS` to the parent, which stores what is
-    done and stops the pool, whose workers end after the batch in hand (a fraction of a
-    second). Interrupted themselves, each printed a traceback of its own."""
-    import signal
-
-    for name in STOP_SIGNALS:
-        signal.signal(getattr(signal, name), signal.SIG_IGN)
-
-
 @contextlib.contextmanager
-def children_ignore_stop_signals() -> Iterator[None]:
-    """Worker processes started inside ignore :data:`STOP_SIGNALS` from their first
-    instruction.
+def children_ignore_sigint() -> Iterator[None]:
+    """Worker processes started inside ignore Ctrl-C from their first instruction.
 
-    Their initializers ignore them too (:func:`ignore_stop_signals`), but only after a
-    second of imports, and a Ctrl-C then printed a traceback from each of them. An ignored
-    signal is the one disposition a new process keeps through ``exec``, so this process
-    ignores them while it starts them: a Ctrl-C in those few milliseconds is lost; one
-    after them is its own, as always.
+    Their initializers ignore it too, but only after a second of imports, and a Ctrl-C
+    then printed a traceback from each of them. An ignored signal is the one disposition a
+    new process keeps through ``exec``, so this process ignores it while it starts them:
+    a Ctrl-C in those few milliseconds is lost; one after them is its own, as always.
     """
     import signal
 
     if threading.current_thread() is not threading.main_thread():
-        yield  # only the main thread may set a handler, and only it receives signals
+        yield  # only the main thread may set a handler, and only it receives Ctrl-C
         return
-    numbers = [getattr(signal, name) for name in STOP_SIGNALS]
-    previous = [signal.signal(number, signal.SIG_IGN) for number in numbers]
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
-        for number, handler in zip(numbers, previous, strict=True):
-            # None: a handler set outside Python, which cannot be put back; Python's own
-            # takes its place rather than leave the signal ignored.
-            default = signal.default_int_handler if number == signal.SIGINT else signal.SIG_DFL
-            signal.signal(number, default if handler is None else handler)
+        # None: a handler set outside Python, which cannot be put back; Python's own takes
+        # its place rather than leave Ctrl-C ignored.
+        signal.signal(signal.SIGINT, signal.default_int_handler if previous is None else previous)
 
 
 def start_worker(parent: int, engine: str = "fast") -> None:
     """Worker initializer: :func:`watch_parent`, then load what a batch needs (the fast
     engine's compiled loop), so that a pool starts while the parent expands its study.
 
-    Ctrl-C and SIGTERM are the parent's (:func:`ignore_stop_signals`)."""
-    ignore_stop_signals()
+    Ctrl-C is the parent's: it stores what is done and stops the pool, whose workers end
+    after the batch in hand (a fraction of a second). Interrupted themselves, each printed
+    a traceback of its own (see also :func:`children_ignore_sigint`)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_parent(parent)
     if engine == "fast":
         # A batch meets the same error, if any, and reports it.

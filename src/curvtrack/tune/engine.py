@@ -28,7 +28,7 @@ from curvtrack.config import ConfigError, config_from_dict
 from curvtrack.sweep.designs import Categorical, Parameter, Range, StudyError
 from curvtrack.sweep.store import ResultsStore
 from curvtrack.sweep.study import Study, run_id_of
-from curvtrack.sweep.worker import children_ignore_stop_signals, run_batch
+from curvtrack.sweep.worker import children_ignore_sigint, run_batch
 from curvtrack.tune.samplers import make_sampler, rehearse
 from curvtrack.tune.spec import MAX_SAMPLER_SEED, Aggregate, TuneSpec, parse_tune
 
@@ -530,14 +530,16 @@ _WORKER_STOP: Any = None
 
 
 def _start_worker(stop: Any, parent: int) -> None:
-    """A worker leaves Ctrl-C and SIGTERM to its parent, which asks it to stop through
-    ``stop``: it ends after telling the trials of its batch, so none is left running in
-    the storage and no worker prints a traceback of its own. It exits when the parent is
-    gone (killed, it cannot ask): else it would tune on alone."""
-    from curvtrack.sweep.worker import ignore_stop_signals, watch_parent
+    """A worker leaves Ctrl-C to its parent, which asks it to stop through ``stop``: it
+    ends after telling the trials of its batch, so none is left running in the storage and
+    no worker prints a traceback of its own. It exits when the parent is gone (killed, it
+    cannot ask): else it would tune on alone."""
+    import signal
+
+    from curvtrack.sweep.worker import watch_parent
 
     global _WORKER_STOP
-    ignore_stop_signals()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_parent(parent)
     _WORKER_STOP = stop
 
@@ -561,7 +563,7 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
     study, out, storage = tuner.study, tuner.out, tuner.storage_arg
     ctx = get_context("spawn")
     stop = ctx.Event()
-    with children_ignore_stop_signals():
+    with children_ignore_sigint():
         pool = ctx.Pool(workers, initializer=_start_worker, initargs=(stop, os.getpid()))
     with pool:
         results = [

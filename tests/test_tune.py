@@ -281,6 +281,59 @@ def test_resume_continues_the_same_study(write_study: Callable[..., Path], tmp_p
     )
 
 
+class _Killed(BaseException):
+    """The process killed at this point: nothing after it runs."""
+
+
+@pytest.mark.parametrize("between", ["store", "tell"])
+def test_a_tuning_killed_while_it_records_a_batch_resumes_with_every_told_trial_stored(
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    between: str,
+) -> None:
+    """Killed after telling a batch, before storing its rows, the trials were complete in
+    the journal and missing from ``trials.parquet`` (a kill found 327 against 326). Now
+    the rows go first; a kill before the tells leaves rows of trials not told, which the
+    tables leave out: each trial told has its row on every path, and no other trial has."""
+    import optuna
+
+    from curvtrack.sweep.store import ResultsStore
+
+    study = tuned(
+        write_study,
+        "tune: {{sampler: {{type: random, seed: 1}}, trials: 8, batch: 4}}\n",
+        paths="paths: [{configs}/paths/paper.yaml, {configs}/paths/sine.yaml]\n",
+    )
+    calls = {"store": 0, "tell": 0}
+    real = {"store": ResultsStore.append, "tell": optuna.Study.tell}
+
+    def counted(name: str) -> Callable[..., object]:
+        def call(self: object, *args: object, **kwargs: object) -> object:
+            # Not the sampler's rehearsal in memory, nor another store.
+            calls[name] += getattr(self, "study_name", "t") == "t"
+            # The second batch's rows, or its first tell (four trials a batch).
+            if name == between and calls[name] == (2 if name == "store" else 5):
+                raise _Killed
+            return real[name](self, *args, **kwargs)
+
+        return call
+
+    monkeypatch.setattr(ResultsStore, "append", counted("store"))
+    monkeypatch.setattr(optuna.Study, "tell", counted("tell"))
+    with pytest.raises(_Killed):
+        tune(study, out=tmp_path / "o", plot=False)
+    monkeypatch.undo()
+    outcome = tune(study, out=tmp_path / "o", trials=4, plot=False)
+    told = set(outcome.per_trial["trial"])
+    assert len(told) == 8  # the first batch, and the four of the resumption
+    rows = outcome.trials.groupby("trial")["path"].apply(sorted)
+    assert set(rows.index) == told
+    assert all(paths == ["paper", "sine"] for paths in rows)
+    stored = pd.read_parquet(tmp_path / "o" / "trials.parquet")
+    assert set(stored["trial"]) == told
+
+
 def test_a_repeated_setting_is_not_run_twice(
     write_study: Callable[..., Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

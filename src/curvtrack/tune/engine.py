@@ -444,9 +444,13 @@ class Tuner:
                         _tell_interrupted(study, asked)
                     raise
                 with _InterruptHeld() as held:
-                    rows: list[dict[str, Any]] = []
+                    # The rows first: a kill between the two leaves rows of trials not told
+                    # (left out of the tables), not a told trial without its rows.
+                    pairs = zip(asked, records, strict=True)
+                    self.store.append(
+                        [{"trial": t.number, **r} for t, rec in pairs for r in rec.rows]
+                    )
                     for trial, record in zip(asked, records, strict=True):
-                        rows.extend({"trial": trial.number, **r} for r in record.rows)
                         for c, v in zip(self.spec.constraints, record.violations, strict=True):
                             trial.set_constraint(c.text, v)
                         for key, value in record.metrics.items():
@@ -456,7 +460,6 @@ class Tuner:
                             study.tell(trial, state=TrialState.FAIL)
                         else:
                             study.tell(trial, list(record.values))
-                    self.store.append(rows)
                 told += size
                 bar.update(size)
                 if held.pending:

@@ -60,11 +60,14 @@ def collect(tuner: Tuner, told: int = 0) -> TuneOutcome:
         columns = ["trial", "path", *names, "run_id", "status", "error", *METRICS]
         stored = pd.DataFrame(columns=[*columns, "wall_time_s", "config"])
     elif "trial" in stored:
+        stored = pd.concat(
+            [pd.read_parquet(f) for f in tuner.store.part_files()], ignore_index=True
+        ).drop_duplicates(["trial", "path"], keep="last")
+        # The trials told: a process killed after storing a batch's rows, before telling
+        # it, left them running in the storage.
+        told_trials = stored["trial"].isin(per_trial["trial"] if not per_trial.empty else [])
         stored = (
-            pd.concat([pd.read_parquet(f) for f in tuner.store.part_files()], ignore_index=True)
-            .drop_duplicates(["trial", "path"], keep="last")
-            .sort_values(["trial", "path"], kind="stable")
-            .reset_index(drop=True)
+            stored[told_trials].sort_values(["trial", "path"], kind="stable").reset_index(drop=True)
         )
     chosen: int | None = None
     pareto = None

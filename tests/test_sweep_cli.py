@@ -23,6 +23,7 @@ import yaml
 from curvtrack.cli import main
 from curvtrack.reproduce import reproduce
 from curvtrack.sweep import designs
+from curvtrack.sweep.designs import StudyError
 from curvtrack.sweep.study import METRICS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -462,6 +463,28 @@ def test_a_part_of_damaged_columns_is_a_one_line_error(
         f"curvtrack: error: {bad}: not a part of stored results ({problem}); move it away, "
         "or run with --fresh\n"
     )
+
+
+def test_a_part_damaged_inside_its_data_is_a_one_line_error(tmp_path: Path) -> None:
+    """Bytes changed inside a part's column of numbers: the part read as other numbers
+    (3.17e-182 for 6.625), and a resumed sweep kept them. Its pages carry checksums."""
+    from curvtrack.sweep.store import ResultsStore
+
+    store = ResultsStore(tmp_path / "o")
+    values = [6.625 + k for k in range(2000)]
+    store.append(
+        [{"run_id": f"r{k}", "status": "ok", "max_position_error": v} for k, v in enumerate(values)]
+    )
+    assert store.load()["max_position_error"].tolist() == values
+    (part,) = store.part_files()
+    chunk = pq.ParquetFile(part).metadata.row_group(0).column(2)
+    assert chunk.path_in_schema == "max_position_error"
+    data = bytearray(part.read_bytes())
+    middle = chunk.data_page_offset + chunk.total_compressed_size // 2  # past the header
+    data[middle] ^= 0xFF
+    part.write_bytes(bytes(data))
+    with pytest.raises(StudyError, match=r"not a part of stored results \(.*CRC checksum"):
+        ResultsStore(tmp_path / "o").load()  # as a resumed sweep reads it
 
 
 @pytest.mark.parametrize("damage", ["no status", "odd status", "steps as text"])

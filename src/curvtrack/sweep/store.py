@@ -277,7 +277,7 @@ class ResultsStore:
             if _STORED_KEY not in meta:
                 return None
             stored = json.loads(meta[_STORED_KEY])
-            table = pq.read_table(file, columns=stored)
+            table = pq.read_table(file, columns=stored, page_checksum_verification=True)
         except (OSError, pa.ArrowInvalid, ValueError, TypeError):
             return None
         # Its pending rows are the runs not stored; a table damaged otherwise is not used.
@@ -363,7 +363,8 @@ def _read_part(file: Path, wanted: list[str] | None) -> Any:
     import pyarrow.parquet as pq
 
     try:
-        with pq.ParquetFile(file) as part:  # opened once: its schema, then its columns
+        # Opened once: its schema, then its columns, each page checked against its checksum.
+        with pq.ParquetFile(file, page_checksum_verification=True) as part:
             schema = part.schema_arrow
             problem = stored_table_problem(schema)
             missing = [c for c in wanted or () if c not in schema.names]
@@ -390,7 +391,8 @@ def _parquet_writer(table: Any, **options: Any) -> Callable[[Path], None]:
 
     def write(tmp: Path) -> None:
         sink = pa.BufferOutputStream()
-        pq.write_table(table, sink, **options)
+        # Checksummed pages: a part damaged inside its data read as other numbers.
+        pq.write_table(table, sink, write_page_checksum=True, **options)
         tmp.write_bytes(memoryview(sink.getvalue()))
 
     return write

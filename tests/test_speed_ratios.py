@@ -242,3 +242,32 @@ def test_second_order_contact_on_the_paper_path(paper_arm: RRArm, paper_path) ->
         errors.append(math.hypot(c[0] - p.x, c[1] - p.y))
     slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
     assert slope == pytest.approx(3.0, abs=0.15)
+
+
+@pytest.mark.parametrize("lam", [0.4, -0.7, 2.5])
+@pytest.mark.parametrize("dwell", ["lambda", "mu"])
+def test_at_a_dwell_the_other_driving_variable_has_the_same_ratios_by_either_route(
+    lam: float, dwell: str
+) -> None:
+    """A dwell of lambda (C moving along C_mu, a tangent at right angles to A C) or of mu
+    (along C_lam, at right angles to O C): the other variable still drives. Its second-
+    order ratio by the joint-space route was NaN whenever either first-order ratio was
+    infinite; the pole route gives it (to rounding: the dwell's ratio, 1e16 or inf, is
+    the same pose's rounding either way)."""
+    arm = RRArm(l1=500.0, l2=400.0)
+    mu = 1.1
+    cx, cy = arm.position(lam, mu)
+    ax, ay = arm.elbow(lam)
+    rx, ry = (cx - ax, cy - ay) if dwell == "lambda" else (cx, cy)
+    norm = math.hypot(rx, ry)
+    tx, ty = -ry / norm, rx / norm
+    joint = speed_ratios_from_partials(arm.partials(lam, mu), tx, ty, 0.002)
+    pole = curvtrack.speed_ratios(500.0, 400.0, lam, mu, (tx, ty), 0.002)
+    if dwell == "lambda":  # mu drives: lambda stays, m = 0
+        assert joint.m == pytest.approx(0.0, abs=1e-12)
+        assert math.isfinite(joint.m_prime)
+        assert joint.m_prime == pytest.approx(pole.m_prime, rel=1e-9)
+    else:  # lambda drives: mu stays, n = 0
+        assert joint.n == pytest.approx(0.0, abs=1e-12)
+        assert math.isfinite(joint.n_prime)
+        assert joint.n_prime == pytest.approx(pole.n_prime, rel=1e-9)

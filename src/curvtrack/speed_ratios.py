@@ -168,18 +168,21 @@ def speed_ratios_from_partials(
     lx, ly, mx, my, llx, lly, lmx, lmy, mmx, mmy = partials
     n = _ratio(-(lx * ty - ly * tx), mx * ty - my * tx)
     m = _ratio(-(mx * ty - my * tx), lx * ty - ly * tx)
-    if not (math.isfinite(n) and math.isfinite(m)):
-        return SpeedRatios(n=n, n_prime=math.nan, m=m, m_prime=math.nan)
-    # lambda driving: C' = C_lam + n C_mu, C'' = C_lamlam + 2n C_lammu + n^2 C_mumu + n' C_mu.
-    cx, cy = lx + n * mx, ly + n * my
-    sx, sy = llx + 2 * n * lmx + n * n * mmx, lly + 2 * n * lmy + n * n * mmy
-    speed = math.hypot(cx, cy)
-    kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
-    n_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * my - cy * mx)
-    # mu driving, the same condition with the roles swapped.
-    cx, cy = mx + m * lx, my + m * ly
-    sx, sy = mmx + 2 * m * lmx + m * m * llx, mmy + 2 * m * lmy + m * m * lly
-    speed = math.hypot(cx, cy)
-    kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
-    m_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * ly - cy * lx)
+    # Each driving variable on its own: at a dwell of one (its ratio infinite) the other
+    # still drives, with finite ratios.
+    n_prime = m_prime = math.nan
+    if math.isfinite(n):
+        # lambda driving: C' = C_lam + n C_mu, C'' = C_lamlam + 2n C_lammu + n^2 C_mumu + n' C_mu.
+        cx, cy = lx + n * mx, ly + n * my
+        sx, sy = llx + 2 * n * lmx + n * n * mmx, lly + 2 * n * lmy + n * n * mmy
+        speed = math.hypot(cx, cy)
+        kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
+        n_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * my - cy * mx)
+    if math.isfinite(m):
+        # mu driving, the same condition with the roles swapped.
+        cx, cy = mx + m * lx, my + m * ly
+        sx, sy = mmx + 2 * m * lmx + m * m * llx, mmy + 2 * m * lmy + m * m * lly
+        speed = math.hypot(cx, cy)
+        kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
+        m_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * ly - cy * lx)
     return SpeedRatios(n=n, n_prime=n_prime, m=m, m_prime=m_prime)

@@ -170,19 +170,32 @@ def speed_ratios_from_partials(
     m = _ratio(-(mx * ty - my * tx), lx * ty - ly * tx)
     # Each driving variable on its own: at a dwell of one (its ratio infinite) the other
     # still drives, with finite ratios.
-    n_prime = m_prime = math.nan
-    if math.isfinite(n):
-        # lambda driving: C' = C_lam + n C_mu, C'' = C_lamlam + 2n C_lammu + n^2 C_mumu + n' C_mu.
-        cx, cy = lx + n * mx, ly + n * my
-        sx, sy = llx + 2 * n * lmx + n * n * mmx, lly + 2 * n * lmy + n * n * mmy
-        speed = math.hypot(cx, cy)
-        kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
-        n_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * my - cy * mx)
-    if math.isfinite(m):
-        # mu driving, the same condition with the roles swapped.
-        cx, cy = mx + m * lx, my + m * ly
-        sx, sy = mmx + 2 * m * lmx + m * m * llx, mmy + 2 * m * lmy + m * m * lly
-        speed = math.hypot(cx, cy)
-        kappa = curvature if cx * tx + cy * ty >= 0.0 else -curvature
-        m_prime = _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * ly - cy * lx)
+    c_l, c_m, c_ll, c_lm, c_mm = (lx, ly), (mx, my), (llx, lly), (lmx, lmy), (mmx, mmy)
+    t = (tx, ty)
+    n_prime = _second_order(n, c_l, c_m, c_ll, c_lm, c_mm, t, curvature)
+    m_prime = _second_order(m, c_m, c_l, c_mm, c_lm, c_ll, t, curvature)
     return SpeedRatios(n=n, n_prime=n_prime, m=m, m_prime=m_prime)
+
+
+def _second_order(
+    r: float,
+    c_a: tuple[float, float],
+    c_b: tuple[float, float],
+    c_aa: tuple[float, float],
+    c_ab: tuple[float, float],
+    c_bb: tuple[float, float],
+    t: tuple[float, float],
+    curvature: float,
+) -> float:
+    """The second-order ratio r' of the other variable ``b`` when ``a`` drives with the
+    first-order ratio ``r`` (NaN when ``r`` is not finite, at a dwell of ``a``): the curve
+    ``C' = C_a + r C_b``, ``C'' = C_aa + 2r C_ab + r^2 C_bb + r' C_b`` has the given
+    curvature along the tangent ``t``, ``C' x C'' = kappa |C'|^3``."""
+    if not math.isfinite(r):
+        return math.nan
+    cx, cy = c_a[0] + r * c_b[0], c_a[1] + r * c_b[1]
+    sx = c_aa[0] + 2 * r * c_ab[0] + r * r * c_bb[0]
+    sy = c_aa[1] + 2 * r * c_ab[1] + r * r * c_bb[1]
+    speed = math.hypot(cx, cy)
+    kappa = curvature if cx * t[0] + cy * t[1] >= 0.0 else -curvature
+    return _ratio(kappa * speed**3 - (cx * sy - cy * sx), cx * c_b[1] - cy * c_b[0])

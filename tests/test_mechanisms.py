@@ -154,3 +154,29 @@ def test_the_joint_space_mixin_gives_an_arm_the_same_run() -> None:
     assert mixed.summary.max_position_error == pytest.approx(
         own.summary.max_position_error, rel=1e-9
     )
+
+
+def test_the_branch_is_the_sign_of_sin_mu() -> None:
+    arm = RRArm(l1=600.0, l2=250.0)
+    assert [arm.branch(0.3, mu) for mu in (0.0, 1e-12, -1e-12, math.pi / 2, -2.0)] == [
+        0,
+        1,
+        -1,
+        1,
+        -1,
+    ]
+
+
+def test_inverse_takes_the_whole_annulus_and_nothing_past_it() -> None:
+    """The arm of 600 and 250 mm reaches 350 to 850 mm from the base: at 340 and 860 mm
+    cos mu is -1.023 and 1.057 (by hand), no pose; at 350 mm the arm is folded (mu = pi),
+    and a stretched pose whose cos mu rounds past 1 goes back to mu = 0."""
+    arm = RRArm(l1=600.0, l2=250.0)
+    for r in (340.0, 860.0):
+        with pytest.raises(UnreachableError, match="outside the reachable annulus"):
+            arm.inverse(r, 0.0, 1)
+    lam, mu = arm.inverse(350.0, 0.0, 1)
+    assert mu == pytest.approx(math.pi, abs=1e-6)
+    assert arm.position(lam, mu) == pytest.approx((350.0, 0.0), abs=1e-6)
+    lam, mu = arm.inverse(*arm.position(2.98094908703590, 0.0), 1)
+    assert (lam, mu) == pytest.approx((2.98094908703590, 0.0), abs=1e-7)

@@ -769,3 +769,61 @@ def test_sample_gives_both_ends_and_refuses_fewer_than_two_points() -> None:
             ValueError, match=rf"^`num >= 2` must hold \(a whole number\), but got num={num!r}\.$"
         ):
             line.sample(num)  # type: ignore[arg-type]
+
+
+# -- the windowed search's walk, the global search's memo, the table kept -----------------
+@pytest.mark.parametrize(("cx", "hint"), [(20.0, 60.0), (10.0, -50.0)])
+def test_a_windowed_search_walks_downhill_past_its_window_either_way(
+    cx: float, hint: float
+) -> None:
+    """The x axis from -100 to 100 mm, C at 1 mm above x = ``cx`` and a window of 2 mm
+    around a hint 40-60 mm off, behind or ahead: the walk from the window's edge ends at
+    the foot of the perpendicular, u = x = ``cx`` (by hand)."""
+    axis = PolynomialPath([0.0], -100.0, 100.0)
+    assert axis.closest(cx, 1.0, u_hint=hint, window=2.0) == pytest.approx(cx, abs=1e-9)
+
+
+def test_the_global_search_keeps_only_the_point_it_answered_for() -> None:
+    """Its memo is of one C: a C of the same y (or x) is searched afresh."""
+    axis = PolynomialPath([0.0], -100.0, 100.0)
+    found = [axis.closest(x, y) for x, y in ((10.0, 1.0), (30.0, 1.0), (30.0, 4.0), (-5.0, 4.0))]
+    assert found == pytest.approx([10.0, 30.0, 30.0, -5.0], abs=1e-9)
+
+
+class _Counted(PolynomialPath):
+    """A parabola that counts the evaluations of its speed, which arc length integrates."""
+
+    def __init__(self) -> None:
+        super().__init__([0.0, 0.0, 0.002], -100.0, 100.0)
+        self.calls = 0
+
+    def _speed(self, u: float) -> float:
+        self.calls += 1
+        return super()._speed(u)
+
+
+def test_the_arc_length_table_is_made_once() -> None:
+    """``length`` and ``arc_length`` integrate the table once (512 segments, 8 points each)
+    and then only a query's partial segment (5 points)."""
+    path = _Counted()
+    total = path.length
+    first = path.calls
+    assert first == 512 * 8
+    assert path.length == total
+    path.arc_length(10.0)
+    assert path.calls == first + 5
+
+
+def test_sample_gives_400_points_by_default() -> None:
+    xs, ys = LinePath((0.0, 0.0), (10.0, 0.0)).sample()
+    assert len(xs) == len(ys) == 400
+    assert (xs[0], xs[-1]) == (0.0, 10.0)
+
+
+def test_two_waypoint_rows_are_a_straight_segment(tmp_path: Path) -> None:
+    """ "Two points give the straight segment": a file of two rows is enough."""
+    file = tmp_path / "w.csv"
+    file.write_text("x,y\n0,0\n3,4\n", encoding="utf-8")
+    points = read_waypoints_csv(file)
+    assert points == [(0.0, 0.0), (3.0, 4.0)]
+    assert WaypointsPath(points=points).length == pytest.approx(5.0, rel=1e-12)

@@ -129,6 +129,17 @@ def test_list_design_takes_explicit_runs() -> None:
         ("p", 3, r"parameters\.p: must be a list of values or a range"),
         ("p", [1, [2]], r"values must be finite numbers or strings"),
         ("p", {"low": 1, "high": 2, "step": -1}, r"`step` must be a finite number > 0"),
+        (
+            "p",
+            {"low": 1, "high": 2, "step": 0},
+            r"`step` must be a finite number > 0, but got step=0",
+        ),
+        # The options of the wrong type.
+        ("p", {"low": 1, "high": 2, "num": True}, r"^parameters\.p\.num: must be a whole number"),
+        ("p", {"low": 1, "high": 2, "num": 2.5}, r"^parameters\.p\.num: must be a whole number"),
+        ("p", {"low": 1, "high": 2, "log": "yes"}, r"^parameters\.p\.log: must be true or false"),
+        ("p", {"low": 1, "high": 2, "int": 1}, r"^parameters\.p\.int: must be true or false"),
+        ("p", {"low": 1, "high": 2, "step": True}, r"^parameters\.p\.step: must be a number"),
         # An infinite step made one value, NaN.
         (
             "p",
@@ -332,16 +343,19 @@ def test_a_design_is_counted_against_the_runs_a_sweep_holds(
     assert ListDesign(runs=runs.runs[:100]).size_problem([], 1) is None
 
 
-@pytest.mark.parametrize("step", [1e-320, 1e-30, 6.9e-16])
-def test_a_step_too_small_to_count_its_values_is_refused(step: float) -> None:
+@pytest.mark.parametrize(
+    ("low", "step"), [(3.0, 1e-320), (3.0, 1e-30), (3.0, 6.9e-16), (-4.0, 1.3e-14)]
+)
+def test_a_step_too_small_to_count_its_values_is_refused(low: float, step: float) -> None:
     """A sampled design's quantisation overflowed (``floor(inf)``) and Optuna's decimal
-    arithmetic failed on such steps, with tracebacks."""
+    arithmetic failed on such steps, with tracebacks. The bound is of the span: from
+    -4 to 10 mm, 14 mm over 1e15 steps (a span of the sum, 6 mm, would pass 1.3e-14)."""
     with pytest.raises(
         StudyError,
         match=rf"^parameters\.a: `step >= \(high - low\) / 1e15` must hold, but got "
-        rf"\(low=3\.0, high=10\.0, step={step}\)$",
+        rf"\(low={low}, high=10\.0, step={step}\)$",
     ):
-        Range(name="a", low=3.0, high=10.0, step=step)
+        Range(name="a", low=low, high=10.0, step=step)
 
 
 def test_a_step_at_the_bound_counts_its_values_without_overflow() -> None:

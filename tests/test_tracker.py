@@ -71,6 +71,7 @@ def test_corrections_happen_exactly_when_an_error_limit_is_exceeded(paper_run: T
 def test_joints_follow_the_taylor_series_between_corrections(paper_run: TrackResult) -> None:
     """eq. (9)/(10) with the cumulative increment about the last correction point."""
     log = paper_run.log
+    assert log.increment[0] == 0.0  # the initial pose: no step taken yet
     base = 0
     for k in range(1, len(log.step)):
         if log.correction[k - 1]:

@@ -271,3 +271,31 @@ def test_at_a_dwell_the_other_driving_variable_has_the_same_ratios_by_either_rou
         assert joint.n == pytest.approx(0.0, abs=1e-12)
         assert math.isfinite(joint.n_prime)
         assert joint.n_prime == pytest.approx(pole.n_prime, rel=1e-9)
+
+
+def test_a_stretched_arm_moving_across_its_line_has_no_second_order_ratios() -> None:
+    """mu = 0 and C moving at right angles to the arm: C is on the polar line and the pole
+    is the elbow's far end, y_p = l2, so n = -(l1 + y_p) / y_p = -2.25 and m = 1 / n (by
+    hand, for 100 and 80 mm); no increment of either joint bends C's path, so n' and m'
+    are not defined."""
+    from curvtrack.speed_ratios import rr_speed_ratios
+
+    got = rr_speed_ratios(100.0, 80.0, 0.3, 0.0, math.cos(0.3), math.sin(0.3), 0.01)
+    assert got.n == pytest.approx(-2.25, rel=1e-12)
+    assert got.m == pytest.approx(-1.0 / 2.25, rel=1e-12)
+    assert math.isnan(got.n_prime)
+    assert math.isnan(got.m_prime)
+
+
+@pytest.mark.parametrize(
+    ("lam", "mu", "t"), [(0.0, 1.0, (1.0, 0.0)), (0.5, 1.0, (1.0, 0.0)), (0.5, 1.0, (0.0, 1.0))]
+)
+def test_tangents_along_the_axes_agree_with_the_joint_space_route(
+    lam: float, mu: float, t: tuple[float, float]
+) -> None:
+    """A component of the tangent exactly 0, in the global frame or link 1's (lambda = 0)."""
+    arm = RRArm(l1=100.0, l2=80.0)
+    pole = curvtrack.speed_ratios(100.0, 80.0, lam, mu, t, 0.01)
+    joint = speed_ratios_from_partials(arm.partials(lam, mu), *t, 0.01)
+    for name in ("n", "n_prime", "m", "m_prime"):
+        assert getattr(pole, name) == pytest.approx(getattr(joint, name), rel=1e-9), name

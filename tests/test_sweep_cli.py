@@ -465,6 +465,29 @@ def test_a_part_of_damaged_columns_is_a_one_line_error(
     )
 
 
+def test_a_sweep_removes_the_temporaries_a_killed_sweep_left(
+    small_study: Path, tmp_path: Path
+) -> None:
+    """Killed while it wrote its table, a sweep left ``.results.csv.<hex>.tmp`` (as large
+    as the table) that no later sweep removed. A file of another name stays."""
+    out = tmp_path / "o"
+    (out / "parts").mkdir(parents=True)
+    hexes = [f"{k:032x}" for k in range(3)]
+    left = [
+        out / f".results.csv.{hexes[0]}.tmp",
+        out / f".manifest.json.{hexes[1]}.tmp",
+        out / "parts" / f".part-20261217T000000000000-0000.parquet.{hexes[2]}.tmp",
+    ]
+    other = out / ".notes.tmp"
+    an_hour_ago = time.time() - 3600
+    for file in [*left, other]:
+        file.write_text("left")
+        os.utime(file, (an_hour_ago, an_hour_ago))
+    assert main(["sweep", str(small_study), "--out", str(out), "--no-plot"]) == 0
+    assert not any(file.exists() for file in left)
+    assert other.exists()
+
+
 def test_a_part_damaged_inside_its_data_is_a_one_line_error(tmp_path: Path) -> None:
     """Bytes changed inside a part's column of numbers: the part read as other numbers
     (3.17e-182 for 6.625), and a resumed sweep kept them. Its pages carry checksums."""

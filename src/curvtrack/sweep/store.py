@@ -10,10 +10,13 @@ last batch is held in memory and kept by the table alone (:meth:`ResultsStore.ho
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
 import os
+import re
+import time
 import uuid
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -101,6 +104,10 @@ def _nullable() -> dict[Any, Any]:
 _UNIQUE = frozenset({"run_id", "config"})
 
 
+#: The name of :func:`atomic_write`'s temporary file beside ``<name>``.
+_TEMPORARY = re.compile(r"^\..+\.[0-9a-f]{32}\.tmp$")
+
+
 def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """``write`` a temporary file beside ``path``, then rename it into place: readers see
     the old file or the new one, never a torn one."""
@@ -135,6 +142,7 @@ class ResultsStore:
         # columns as given, or Arrow tables once read.
         self._held: list[Any] = []
         self.rows_written = 0
+        self._opened = time.time()  # temporaries older than this are not this process's
 
     def clear(self) -> None:
         self._written.clear()
@@ -328,6 +336,20 @@ class ResultsStore:
             write.result()
         if stored:
             self._held.clear()  # results.parquet keeps them
+        self._remove_stale_temporaries()
+
+    def _remove_stale_temporaries(self) -> None:
+        """Remove the temporaries of :func:`atomic_write` that a process killed while it
+        wrote left in this store's folders (a ``results.csv``'s is as large as the table),
+        last written before this store was opened: not this process's own."""
+        for folder in (self.out, self.parts):
+            for tmp in folder.glob(".*.tmp"):
+                if not _TEMPORARY.match(tmp.name):
+                    continue
+                # Removed meanwhile by another, or not this user's to remove: left as it is.
+                with contextlib.suppress(OSError):
+                    if tmp.stat().st_mtime < self._opened:
+                        tmp.unlink()
 
     def _write_parquet(self, table: Any) -> None:
         import pyarrow as pa

@@ -1237,6 +1237,42 @@ def test_a_stale_journal_lock_is_refused_not_waited_for(
     assert main([*args, "--trials", "1"]) == 0
 
 
+@pytest.mark.parametrize("released", [True, False])
+def test_a_young_journal_lock_is_waited_for_until_released_or_stale(
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    released: bool,
+) -> None:
+    """A tuning resumed at once after a kill met its lock a second old, and Optuna waited
+    half a minute, warning in three lines every 10 s. Another process's lock goes within
+    milliseconds (here, a tenth of a second): then the tuning goes on."""
+    import threading
+
+    study = tuned(write_study, "tune: {{trials: 2}}\n")
+    args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
+    assert main(args) == 0
+    journal = tmp_path / "o" / "optuna.journal"
+    lock = journal.with_name("optuna.journal.lock")
+    lock.symlink_to(journal)
+    young = time.time() - 1.0
+    os.utime(lock, (young, young), follow_symlinks=False)
+    if released:
+        threading.Timer(0.1, lock.unlink).start()
+    capsys.readouterr()
+    status = main([*args, "--trials", "1"])
+    err = capsys.readouterr().err
+    if released:
+        assert (status, err) == (0, "")
+    else:
+        assert status == 2
+        assert re.match(
+            rf"curvtrack: error: --storage: {re.escape(repr(str(lock)))} is a lock of the "
+            r"journal left by a process stopped while writing \(5 s old;",
+            err,
+        ), err
+
+
 def test_an_interrupt_before_any_trial_is_told_leaves_a_trials_table_with_its_header(
     write_study: Callable[..., Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -97,23 +97,28 @@ def open_storage(storage: str | None, out: Path) -> Any:
 
 #: Seconds after which the journal's lock is taken for one left by a killed process: a
 #: process holds it for the milliseconds of a write.
-_STALE_LOCK_S = 60.0
+_STALE_LOCK_S = 5.0
 
 
 def _check_stale_lock(path: Path) -> None:
     """Optuna locks a journal with a symbolic link beside it for each write; a process
-    killed while writing leaves the link, and every later process waits for it forever."""
+    killed while writing leaves the link. Optuna waited for it (forever, in its earlier
+    versions; now half a minute, warning in three lines every 10 s, before it removes
+    it). A lock is waited for here until it is gone, as another process's is within
+    milliseconds, or :data:`_STALE_LOCK_S` old: then it is a killed process's."""
     lock = path.with_name(path.name + ".lock")
-    try:
-        age = time.time() - lock.lstat().st_mtime
-    except FileNotFoundError:
-        return
-    if age > _STALE_LOCK_S:
-        raise StudyError(
-            f"--storage: {str(lock)!r} is a lock of the journal left by a process stopped "
-            f"while writing ({age:.0f} s old; a write holds it for milliseconds); when no "
-            "process is tuning with the journal, delete the lock"
-        )
+    while True:
+        try:
+            age = time.time() - lock.lstat().st_mtime
+        except FileNotFoundError:
+            return
+        if age > _STALE_LOCK_S:
+            raise StudyError(
+                f"--storage: {str(lock)!r} is a lock of the journal left by a process "
+                f"stopped while writing ({age:.0f} s old; a write holds it for milliseconds); "
+                "when no process is tuning with the journal, delete the lock"
+            )
+        time.sleep(0.01)
 
 
 def _check_journal(path: Path) -> None:

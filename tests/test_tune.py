@@ -1212,19 +1212,28 @@ def test_a_study_without_parameters_to_sample_or_tune_is_refused(
     assert capsys.readouterr().err == f"curvtrack: error: parameters: {message}\n"
 
 
-def test_a_stale_journal_lock_is_refused_not_waited_for(
-    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """A process killed while writing leaves Optuna's lock (a symbolic link beside the
-    journal), and every later tuning waited for it forever, warning every 10 s."""
+def _tuned_with_a_lock(
+    write_study: Callable[..., Path], tmp_path: Path, age: float
+) -> tuple[list[str], Path]:
+    """A tuning's command, run once, and its journal's lock made ``age`` seconds ago (as a
+    process killed while writing leaves it)."""
     study = tuned(write_study, "tune: {{trials: 2}}\n")
     args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
     assert main(args) == 0
     journal = tmp_path / "o" / "optuna.journal"
     lock = journal.with_name("optuna.journal.lock")
     lock.symlink_to(journal)
-    old = time.time() - 3600
-    os.utime(lock, (old, old), follow_symlinks=False)
+    made = time.time() - age
+    os.utime(lock, (made, made), follow_symlinks=False)
+    return args, lock
+
+
+def test_a_stale_journal_lock_is_refused_not_waited_for(
+    write_study: Callable[..., Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A process killed while writing leaves Optuna's lock (a symbolic link beside the
+    journal), and every later tuning waited for it forever, warning every 10 s."""
+    args, lock = _tuned_with_a_lock(write_study, tmp_path, age=3600.0)
     capsys.readouterr()
     assert main(args) == 2
     err = capsys.readouterr().err
@@ -1249,14 +1258,7 @@ def test_a_young_journal_lock_is_waited_for_until_released_or_stale(
     milliseconds (here, a tenth of a second): then the tuning goes on."""
     import threading
 
-    study = tuned(write_study, "tune: {{trials: 2}}\n")
-    args = ["tune", str(study), "--out", str(tmp_path / "o"), "--no-plot"]
-    assert main(args) == 0
-    journal = tmp_path / "o" / "optuna.journal"
-    lock = journal.with_name("optuna.journal.lock")
-    lock.symlink_to(journal)
-    young = time.time() - 1.0
-    os.utime(lock, (young, young), follow_symlinks=False)
+    args, lock = _tuned_with_a_lock(write_study, tmp_path, age=1.0)
     if released:
         threading.Timer(0.1, lock.unlink).start()
     capsys.readouterr()

@@ -766,6 +766,44 @@ def test_ctrl_c_while_the_workers_start_prints_one_line(
     assert (proc.returncode, err.decode()) == expected
 
 
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux's /proc")
+def test_sigterm_to_every_process_of_a_sweep_on_workers_stores_what_is_done(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """A scheduler's SIGTERM reaches the sweep and its worker processes, which die of it:
+    the sweep stores what is done, writes its table and ends with 143 in one line (on
+    Python before 3.11.5 it then hung at exit, its pool's feeder thread writing into a pipe
+    no worker read)."""
+    study = write_study(
+        "name: term\n"
+        "base: {configs}/paper_table1.yaml\n"
+        "design: {{type: random, samples: 6000, seed: 1}}\n"
+        "parameters: {{mechanism.l1: {{low: 480.0, high: 520.0}}}}\n"
+    )
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "curvtrack", "sweep", str(study), "--out", str(out), "--no-plot"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "CURVTRACK_POOL_STARTUP_S": "0"},
+        start_new_session=True,
+    )
+    try:
+        _wait_for_parts(proc, out, more_than=1)
+        os.killpg(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert (proc.returncode, err.decode()) == (143, "curvtrack: terminated (SIGTERM)\n")
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 6000
+    statuses = table["status"].value_counts()
+    assert statuses["ok"] > 0  # the runs done are stored
+    assert statuses["pending"] > 0  # and the others left to a resumption
+
+
 def test_a_folder_swept_again_keeps_no_figure_of_the_sweep_before(
     small_study: Path, write_study: Callable[..., Path], tmp_path: Path
 ) -> None:

@@ -940,8 +940,17 @@ def test_constraints_hold_on_every_path_whatever_the_aggregate(
     assert errors["paper"] > 10.0 > errors.mean()
 
 
+@pytest.mark.parametrize(
+    ("signum", "status", "said"),
+    [
+        ("SIGINT", 130, "curvtrack: interrupted"),
+        # As a scheduler sends it: the workers died of it, their trials left running, and
+        # the tuning waited half a minute for them, then found the lock one had left.
+        ("SIGTERM", 143, "curvtrack: terminated (SIGTERM)"),
+    ],
+)
 def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
-    write_study: Callable[..., Path], tmp_path: Path
+    write_study: Callable[..., Path], tmp_path: Path, signum: str, status: int, said: str
 ) -> None:
     """Ctrl-C, sent as a terminal sends it to the whole process group, while two worker
     processes tune: exit status 130, one line on stderr (no worker's traceback, no leaked
@@ -971,10 +980,10 @@ def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline, "the workers told no trials"
         time.sleep(0.2)
-    os.killpg(process.pid, signal.SIGINT)
+    os.killpg(process.pid, getattr(signal, signum))
     _, err = process.communicate(timeout=120)
-    assert process.returncode == 130
-    assert err.splitlines() == ["curvtrack: interrupted"]
+    assert process.returncode == status
+    assert err.splitlines() == [said]
     storage = engine_module.open_storage(None, out)
     trials = optuna.load_study(study_name="t", storage=storage).get_trials()
     assert 0 < len(trials) < 20000

@@ -282,7 +282,9 @@ def _discard_pool() -> None:
     _READY.clear()
     while _POOL:
         _, executor = _POOL.popitem()
-        if getattr(executor, "_broken", False) and sys.version_info < _CLOSES_BROKEN_QUEUE:
+        if sys.version_info < _CLOSES_BROKEN_QUEUE:
+            # Broken, or about to be: a discarded pool's workers may have died of the
+            # signal that ended the sweep (SIGTERM to the job's every process).
             _unblock_broken(executor)
         executor.shutdown(wait=False, cancel_futures=True)
 
@@ -294,11 +296,12 @@ _CLOSES_BROKEN_QUEUE = (3, 11, 5)
 
 
 def _unblock_broken(executor: ProcessPoolExecutor) -> None:
-    """Close this process's read end of a broken pool's call queue, as later Pythons do
-    (:data:`_CLOSES_BROKEN_QUEUE`): a worker killed while the queue's feeder thread was
-    writing a batch left it writing forever into a pipe that no process read, and the
-    sweep, its finished runs stored and the lost worker reported, hung at exit. Closed,
-    the write fails and the thread ends."""
+    """Close this process's read end of a discarded pool's call queue, as later Pythons do
+    when a pool breaks (:data:`_CLOSES_BROKEN_QUEUE`): a worker killed while the queue's
+    feeder thread was writing a batch left it writing forever into a pipe that no process
+    read, and the sweep, its finished runs stored and the lost worker reported, hung at
+    exit. Closed, the write fails and the thread ends. Only the workers read the queue:
+    those alive read their own ends and stop at the pool's shutdown."""
     queue = getattr(executor, "_call_queue", None)
     reader = getattr(queue, "_reader", None)
     if reader is not None:

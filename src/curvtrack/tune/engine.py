@@ -540,14 +540,17 @@ _WORKER_STOP: Any = None
 def _start_worker(stop: Any, parent: int) -> None:
     """A worker leaves Ctrl-C to its parent, which asks it to stop through ``stop``: it
     ends after telling the trials of its batch, so none is left running in the storage and
-    no worker prints a traceback of its own. It exits when the parent is gone (killed, it
-    cannot ask): else it would tune on alone."""
+    no worker prints a traceback of its own. SIGTERM (a scheduler's, sent to every process
+    of the job) asks the same of every worker: ended by it at once, a worker left its
+    trials running, maybe the journal's lock, and the parent waited for it half a minute.
+    It exits when the parent is gone (killed, it cannot ask): else it would tune on alone."""
     import signal
 
     from curvtrack.sweep.worker import watch_parent
 
     global _WORKER_STOP
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
     watch_parent(parent)
     _WORKER_STOP = stop
 

@@ -669,15 +669,18 @@ def _worker_processes(pid: int) -> list[str]:
     return found
 
 
+@pytest.mark.parametrize("ctrl_c", ["taken", "ignored"])
 def test_sigterm_stops_a_sweep_as_ctrl_c_does_and_says_so(
     small_study: Path,
     tmp_path: Path,
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
+    ctrl_c: str,
 ) -> None:
     """SIGTERM (a scheduler's request to stop) ended the process at once: no table of the
     runs done, no word. Now the runs finished are in the table, the status is 128 + 15,
-    and the signal's handler is put back after the command."""
+    and the signal's handler is put back after the command. Also where Ctrl-C is ignored,
+    as in a script's background job (there SIGTERM was ignored too: the sweep ran on)."""
     from curvtrack.sweep import engine
 
     real = engine.design_columns
@@ -693,9 +696,10 @@ def test_sigterm_stops_a_sweep_as_ctrl_c_does_and_says_so(
 
     monkeypatch.setattr(engine, "design_columns", terminated)
     before = signal.getsignal(signal.SIGTERM)
-    # A suite run in the background inherits SIGINT ignored: Python's handler, as in a
-    # terminal, for SIGTERM to be taken as Ctrl-C.
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    # Python's handler, as in a terminal (a suite run in the background inherits SIGINT
+    # ignored), or ignored.
+    taken = signal.default_int_handler if ctrl_c == "taken" else signal.SIG_IGN
+    previous = signal.signal(signal.SIGINT, taken)
     try:
         status = main(["sweep", str(small_study), "--out", str(tmp_path / "o"), "--no-plot"])
     finally:

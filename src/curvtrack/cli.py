@@ -38,9 +38,9 @@ class _TerminateAsInterrupt:
     """SIGTERM (``kill``, a batch scheduler at the end of a job's time) taken as Ctrl-C
     for the block: the command stores what is finished and stops as it does on Ctrl-C,
     where SIGTERM's default ends the process at once, the table and manifest unwritten.
-    It raises SIGINT in this process, so that whatever takes Ctrl-C at that moment takes
-    it (a tuning holds it until its batch is told); ``received`` tells the two apart.
-    Only in the main thread, where Python takes signals."""
+    It calls the handler that takes Ctrl-C at that moment (a tuning holds it until its
+    batch is told), or raises KeyboardInterrupt where Ctrl-C is ignored; ``received``
+    tells the two apart. Only in the main thread, where Python takes signals."""
 
     def __init__(self) -> None:
         self.received = False
@@ -48,7 +48,13 @@ class _TerminateAsInterrupt:
 
     def _take(self, signum: int, frame: Any) -> None:
         self.received = True
-        signal.raise_signal(signal.SIGINT)
+        handler = signal.getsignal(signal.SIGINT)
+        if callable(handler):
+            handler(signal.SIGINT, frame)  # Python's raises KeyboardInterrupt; a hold notes it
+        else:
+            # Ctrl-C ignored, as a script's background job has it: SIGTERM still stops the
+            # command (raised as Ctrl-C, it was ignored too, and the sweep ran to its end).
+            raise KeyboardInterrupt
 
     def __enter__(self) -> _TerminateAsInterrupt:
         if threading.current_thread() is threading.main_thread():

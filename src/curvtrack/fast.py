@@ -51,8 +51,8 @@ _TERMINATIONS = (Termination.PATH_END, Termination.WORKSPACE_BOUNDARY, Terminati
 #: Seconds after which :func:`load_compiled` takes the load for a compilation, and says so.
 COMPILE_NOTICE_S = 3.0
 COMPILE_NOTICE = (
-    "compiling the fast engine's loop; the first time after an install this takes two to "
-    "three minutes (numba caches it for the next)"
+    "compiling the fast engine's loop; the first time after an install this takes about "
+    "three minutes, more on a busy machine (numba caches it for the next)"
 )
 
 

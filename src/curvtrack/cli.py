@@ -44,6 +44,7 @@ class _TerminateAsInterrupt:
 
     def __init__(self) -> None:
         self.received = False
+        self._installed = False
         self._previous: Any = None
 
     def _take(self, signum: int, frame: Any) -> None:
@@ -59,13 +60,15 @@ class _TerminateAsInterrupt:
     def __enter__(self) -> _TerminateAsInterrupt:
         if threading.current_thread() is threading.main_thread():
             self._previous = signal.signal(signal.SIGTERM, self._take)
+            self._installed = True
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._previous is not None:
+        if self._installed:
+            self._installed = False
             # None (set outside Python, not to be put back) leaves SIGTERM's default.
-            previous, self._previous = self._previous, None
-            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+            previous = signal.SIG_DFL if self._previous is None else self._previous
+            signal.signal(signal.SIGTERM, previous)
 
 
 class _ArgumentParser(argparse.ArgumentParser):

@@ -183,7 +183,7 @@ def test_level_where_every_run_failed_has_no_statistics() -> None:
     assert math.isnan(effect.std[0])  # a single run has no spread
 
 
-@pytest.mark.parametrize("bins", [4, 8, 10])
+@pytest.mark.parametrize("bins", [1, 4, 8, 10])
 def test_many_valued_parameter_is_binned_counting_every_ok_row_once(bins: int) -> None:
     rng = np.random.default_rng(7)
     values = rng.uniform(0.0005, 0.005, size=97)
@@ -235,6 +235,36 @@ def test_wide_positive_range_asks_for_a_log_axis() -> None:
     assert effect.log_x
     (narrow,) = main_effects_data(_table([{POS: 1.0}, {POS: 5.0}]), [POS], metrics=("steps",))
     assert not narrow.log_x
+    # Two levels three decades apart are enough.
+    (two,) = main_effects_data(_table([{CURV: 1e-3}, {CURV: 1.0}]), [CURV], metrics=("steps",))
+    assert two.log_x
+
+
+def test_a_level_of_two_runs_has_their_sample_spread() -> None:
+    """|a - b| / sqrt(2), the standard deviation of two values with ddof 1 (by hand)."""
+    df = _table([{POS: 3.0, "steps": 1}, {POS: 3.0, "steps": 3}, {POS: 5.0, "steps": 7}])
+    (effect,) = main_effects_data(df, [POS], metrics=("steps",))
+    assert effect.std[0] == pytest.approx(math.sqrt(2.0), rel=1e-12)
+    assert effect.count == (2, 1)
+
+
+@pytest.mark.parametrize("values", [["a", None, "b"], [True, 2.0, 3.0]])
+def test_an_object_column_of_texts_or_booleans_is_categorical(values: list[Any]) -> None:
+    df = _table([{POS: v} for v in values])
+    df[POS] = pd.Series(values, dtype=object)
+    (effect,) = main_effects_data(df, [POS], metrics=("steps",))
+    assert effect.categorical
+
+
+def test_a_boolean_value_is_labelled_by_its_name() -> None:
+    from curvtrack.sweep.plots import format_value
+
+    assert [format_value(v) for v in (True, np.bool_(False), 3.0, 0.0009)] == [
+        "True",
+        "False",
+        "3",
+        "0.0009",
+    ]
 
 
 def test_missing_column_is_reported() -> None:
@@ -431,6 +461,8 @@ def test_at_most_twelve_front_points_are_labelled() -> None:
     assert data.labelled[-1] == data.front[-1]
     assert set(data.labelled) <= set(data.front)
     assert pareto_data(_table(rows), max_labels=0).labelled == ()
+    one = pareto_data(_table(rows), label_by=[POS], max_labels=1)
+    assert one.labelled == (data.front[0],)  # the front's first point alone
 
 
 def test_other_metrics_can_be_traded(tradeoff_table: pd.DataFrame) -> None:

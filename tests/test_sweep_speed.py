@@ -108,6 +108,57 @@ def test_quick_expansion_gives_the_full_validations_ids_and_configs(
         assert (spec.run_id, spec.config, spec.error) == _slow(listed, spec)
 
 
+def test_whole_numbers_and_open_choices_take_the_quick_route(
+    write_study: Callable[..., Path],
+) -> None:
+    """``max_steps`` and ``initial_driving`` varied: every run is a quick block's, with the
+    run id, config text and config the full validation gives (an int key's values were
+    once left to the full validation, one by one)."""
+    study = load_study(
+        write_study(
+            """
+            name: kinds
+            base: {configs}/paper_table1.yaml
+            design: {{type: grid}}
+            parameters:
+              tracker.max_steps: [100, 200]
+              tracker.initial_driving: [lambda, mu]
+            """
+        )
+    )
+    expansion = study.expand_columns()
+    assert sum(len(block.rows) for block in expansion.quick) == 4
+    expected = [_slow(study, spec) for spec in study.expand()]
+    assert expansion.run_ids == [run_id for run_id, _, _ in expected]
+    assert expansion.config_texts() == [config_text(resolved) for _, resolved, _ in expected]
+
+
+def test_a_listed_run_that_varies_nothing_is_the_base_run(
+    write_study: Callable[..., Path],
+) -> None:
+    """``- {}`` in a list design: the base config as it is, by the quick route as by the
+    full validation (its text, with no varied value, was never made)."""
+    study = load_study(
+        write_study(
+            """
+            name: empty
+            base: {configs}/paper_table1.yaml
+            design:
+              type: list
+              runs:
+                - {{}}
+                - {{tracker.position_error_limit: 4.0}}
+            """
+        )
+    )
+    expected = [_slow(study, spec) for spec in study.expand()]
+    expansion = study.expand_columns()
+    assert expansion.run_ids == [run_id for run_id, _, _ in expected]
+    assert expansion.config_texts() == [config_text(resolved) for _, resolved, _ in expected]
+    base = config_from_dict(study.config_for({}, study.paths[0][1])).resolved()
+    assert expected[0][1] == base
+
+
 @pytest.mark.parametrize("paths", ["", "paper, sine"])
 def test_the_tables_ids_and_config_texts_are_each_runs_own(
     write_study: Callable[..., Path], paths: str

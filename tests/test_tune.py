@@ -67,6 +67,9 @@ def test_constraints_are_hard_limits() -> None:
     assert upper.violation(4.0) == -1.0
     assert upper.holds(5.0)
     assert not upper.holds(5.0001)
+    assert not upper.holds(5.0 + 5e-10)  # no tolerance: a bound is a bound
+    assert lower.holds(0.99)
+    assert not lower.holds(0.99 - 5e-10)
     assert lower.violation(0.98) == pytest.approx(0.01)
     assert lower.violation(math.nan) == math.inf
 
@@ -114,6 +117,14 @@ def test_constraints_are_hard_limits() -> None:
         ({"budget": 3}, r"tune: unknown key 'budget'; valid keys: objectives"),
         ({"batch": 0}, r"^tune\.batch: must be a whole number >= 1, but got 0$"),
         ({"batch": True}, r"^tune\.batch: must be a whole number >= 1, but got True$"),
+        ({"trials": True}, r"^tune\.trials: must be a whole number >= 1, but got True$"),
+        ({"trials": 2.5}, r"^tune\.trials: must be a whole number >= 1, but got 2\.5$"),
+        ({"trials": "10"}, r"^tune\.trials: must be a whole number >= 1, but got '10'$"),
+        # Read as q = 0.5, the rest dropped.
+        (
+            {"aggregate": "quantile:0.5:1"},
+            r"^tune\.aggregate: the quantile must be in \[0, 1\], but got 'quantile:0\.5:1'$",
+        ),
         (
             {"objectives": [{"metric": "steps", "direction": "down"}]},
             r"must be minimize or maximize",

@@ -760,12 +760,23 @@ def _check_values(study: Study) -> None:
         elif not range_end:  # a range of another key is probed in ``_check_keys``
             probes.setdefault((name, type(value)), (where, value))
     for (name, _), (where, value) in probes.items():
-        raw = study.config_for({name: value}, study.paths[0][1])
-        try:
-            config_from_dict(raw, origin=study.name)
-        except ConfigError as exc:
-            if exc.wrong_type and exc.key == name:
-                raise StudyError(f"{where}: {exc.problem}") from None
+        problem = _wrong_type(study, name, value)
+        if problem is not None:
+            raise StudyError(f"{where}: {problem}")
+
+
+def _wrong_type(study: Study, name: str, value: Value) -> str | None:
+    """The problem of ``value`` when it is of the wrong type for ``name``, a key that only
+    the config's validation knows (a mechanism's or a path's): tried on the base config
+    with the study's first path, as a run would be. None otherwise (its other faults are
+    each run's, or another check's)."""
+    raw = study.config_for({name: value}, study.paths[0][1])
+    try:
+        config_from_dict(raw, origin=study.name)
+    except ConfigError as exc:
+        if exc.wrong_type and exc.key == name:
+            return exc.problem
+    return None
 
 
 def _check_keys(study: Study) -> None:
@@ -799,17 +810,13 @@ def _check_keys(study: Study) -> None:
                     f"{', '.join(choices)}; give a list of the values"
                 )
         else:
-            # Known only to the config's validation (a mechanism's or a path's key): a
-            # value of the range tried on the base, as the run would be.
-            raw = study.config_for({p.name: p.from_unit(0.0)}, study.paths[0][1])
-            try:
-                config_from_dict(raw, origin=study.name)
-            except ConfigError as exc:
-                if exc.wrong_type and exc.key == p.name:
-                    raise StudyError(
-                        f"parameters.{p.name}: a range gives numbers, but {exc.problem}; "
-                        "give a list of the values"
-                    ) from None
+            # Known only to the config's validation: a value of the range tried.
+            problem = _wrong_type(study, p.name, p.from_unit(0.0))
+            if problem is not None:
+                raise StudyError(
+                    f"parameters.{p.name}: a range gives numbers, but {problem}; give a list "
+                    "of the values"
+                )
     _check_values(study)
     for name in study.parameter_names:
         if name.startswith(_TRACKER_PREFIX) and name[len(_TRACKER_PREFIX) :] in TRACKER_KEYS:

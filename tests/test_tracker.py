@@ -500,36 +500,32 @@ def test_a_path_whose_start_is_out_of_reach_has_no_coverage() -> None:
     from curvtrack.results import build_summary, build_summary_columns
 
     line = LinePath((0.0, 0.0), (10.0, 0.0))
+    # One run's figures, given to each builder as it takes them (numbers, or columns).
+    figures = {
+        "position_error_limit": 1.0,
+        "steps": 0,
+        "corrections_lambda": 1,
+        "corrections_mu": 0,
+        "switches": 0,
+        "max_position_error": 0.5,
+        "sum_sq_position_error": 0.25,
+        "logged": 1,
+        "max_abs_tangential_error": 0.0,
+    }
     one = build_summary(
         path=line,
-        position_error_limit=1.0,
         reachable_length=0.0,
-        steps=0,
-        corrections_lambda=1,
-        corrections_mu=0,
-        switches=0,
-        max_position_error=0.5,
-        sum_sq_position_error=0.25,
-        logged=1,
-        max_abs_tangential_error=0.0,
         u_first=0.0,
         u_last=0.0,
         termination="workspace_boundary",
+        **figures,
     )
     assert (one.coverage, one.reachable_length, one.traversed_length) == (0.0, 0.0, 0.0)
     many = build_summary_columns(
         path_length=line.length,
         reachable_length=0.0,
-        position_error_limit=np.array([1.0]),
-        steps=np.array([0.0]),
-        corrections_lambda=np.array([1.0]),
-        corrections_mu=np.array([0.0]),
-        switches=np.array([0.0]),
-        max_position_error=np.array([0.5]),
-        sum_sq_position_error=np.array([0.25]),
-        logged=np.array([1.0]),
-        max_abs_tangential_error=np.array([0.0]),
         termination=["workspace_boundary"],
         traversed_length=np.array([0.0]),
+        **{key: np.array([float(value)]) for key, value in figures.items()},
     )
     assert many["coverage"].tolist() == [0.0]

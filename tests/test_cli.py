@@ -485,6 +485,39 @@ def test_start_up_imports_neither_pandas_nor_matplotlib(code: str) -> None:
     assert "curvtrack.config" not in loaded
 
 
+@pytest.mark.parametrize(
+    ("package", "names", "heavy"),
+    [
+        ("curvtrack", ["RRArm", "TrackResult", "load_track_config", "track"], "curvtrack.config"),
+        ("curvtrack.sweep", ["SweepOutcome", "load_study", "run", "run_study"], "pandas"),
+    ],
+)
+def test_a_packages_names_load_on_first_use_and_help_lists_them(
+    package: str, names: list[str], heavy: str
+) -> None:
+    """``help(curvtrack.sweep)`` listed none of its API: pydoc reads a module's members
+    from ``dir()``, which did not know the names loaded on first use. Listing them loads
+    nothing; asking for one loads its module; an unknown one is an AttributeError."""
+    probe = f"""
+import importlib, pydoc, sys
+module = importlib.import_module({package!r})
+listed = dir(module)
+print(all(n in listed for n in {names!r}), {heavy!r} in sys.modules)
+text = pydoc.render_doc(module, renderer=pydoc.plaintext)
+print(all(n in text for n in {names!r}), callable(getattr(module, {names[-1]!r})))
+try:
+    module.no_such_name
+except AttributeError as exc:
+    print(exc)
+"""
+    done = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True)
+    assert done.stdout.splitlines() == [
+        "True False",
+        "True True",
+        f"module {package!r} has no attribute 'no_such_name'",
+    ]
+
+
 def test_console_script_runs() -> None:
     done = subprocess.run(
         [sys.executable, "-m", "curvtrack.cli", "--version"],

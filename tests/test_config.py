@@ -1069,3 +1069,25 @@ def test_a_value_beyond_its_limit_reads_beyond_it(value: float, limit: float, te
 
     assert beyond(value, limit) == text
     assert float(text) != limit
+
+
+@pytest.mark.parametrize(
+    ("load", "key", "value"),
+    [
+        ("curvtrack.config:load_track_config", "source", 123),
+        ("curvtrack.config:load_path_config", "source", None),
+        ("curvtrack.sweep:load_study", "source", 1.5),
+        ("curvtrack.sweep:run", "study", 42),
+        ("curvtrack.tune:tune", "study", ["a.yaml"]),
+    ],
+)
+def test_a_file_argument_that_is_no_path_is_named(load: str, key: str, value: object) -> None:
+    """``Path(123)`` said only "expected str, bytes or os.PathLike object, not int"."""
+    import importlib
+
+    module, name = load.split(":")
+    function = getattr(importlib.import_module(module), name)
+    given = re.escape(repr(value))
+    message = rf"^`{key}` must be a file's path \(a str or a Path\), but got {key}={given}\.$"
+    with pytest.raises(TypeError, match=message):
+        function(value)

@@ -54,7 +54,7 @@ def test_the_speed_ratios_the_readme_quotes_are_those_at_the_paper_pose() -> Non
 
     found = re.search(
         r"points ([\d.]+) deg from x, its curvature ([\d.e-]+) /mm\.\n.*\n"
-        r"(curvtrack\.speed_ratios\(.*\))\n"
+        r"(curvtrack\.rr_speed_ratios\(.*\))\n"
         r"# n = (\S+), n' = (\S+) \(.*\), m = (\S+), m' = (\S+)\n",
         README,
     )
@@ -66,7 +66,28 @@ def test_the_speed_ratios_the_readme_quotes_are_those_at_the_paper_pose() -> Non
     assert start.curvature == pytest.approx(float(kappa), rel=0.005)
     assert f", {kappa})" in call
     t = (math.cos(math.radians(float(angle))), math.sin(math.radians(float(angle))))
-    got = curvtrack.speed_ratios(500.0, 500.0, math.radians(-10), math.radians(20), t, float(kappa))
+    lam, mu = math.radians(-10), math.radians(20)
+    got = curvtrack.rr_speed_ratios(500.0, 500.0, lam, mu, t, float(kappa))
     for text, value in zip(quoted, (got.n, got.n_prime, got.m, got.m_prime), strict=True):
         decimals = len(text.split(".")[1])
         assert f"{value:.{decimals}f}" == text
+
+
+def test_the_readme_config_and_study_blocks_are_accepted_as_written(tmp_path: Path) -> None:
+    """Every key the README's config and study examples show is one the validators take:
+    its config is the packaged Table 1 config's, key for key, and its study the grid its
+    comments describe (396 settings, "best" the fewest steps)."""
+    import yaml
+
+    from curvtrack.config import load_track_config
+    from curvtrack.sweep.study import study_from_dict
+
+    blocks = [yaml.safe_load(b) for b in re.findall(r"```yaml\n(.*?)```", README, re.DOTALL)]
+    config = next(b for b in blocks if "mechanism" in b)
+    file = tmp_path / "readme.yaml"
+    file.write_text(yaml.safe_dump(config), encoding="utf-8")
+    assert load_track_config(file) == load_track_config(REPO / "configs" / "paper_table1.yaml")
+    data = next(b for b in blocks if "design" in b)
+    study = study_from_dict(data, source=REPO / "studies" / "example.yaml")
+    assert len(study.points()) == 3 * 6 * 11 * 2
+    assert (study.metric, study.direction) == ("steps", "minimize")

@@ -61,7 +61,7 @@ def _random_cases(
 @pytest.mark.parametrize("case", _random_cases(400, seed=7))
 def test_pole_route_matches_joint_space_formula(case: tuple) -> None:
     l1, l2, lam, mu, t, kappa = case
-    got = curvtrack.speed_ratios(l1, l2, lam, mu, t, kappa)
+    got = curvtrack.rr_speed_ratios(l1, l2, lam, mu, t, kappa)
     n, n_prime = _joint_space_ratios(l1, l2, lam, mu, t, kappa)
     assert got.n == pytest.approx(n, rel=1e-9)
     assert got.n_prime == pytest.approx(n_prime, rel=1e-9, abs=1e-12)
@@ -90,7 +90,7 @@ def test_pole_is_where_the_normal_meets_the_polar_line(case: tuple) -> None:
     normal = np.array([-t[1], t[0]])
     # elbow + y * polar = c + s * normal
     y, _ = np.linalg.solve(np.column_stack([polar, -normal]), c - elbow)
-    got = curvtrack.speed_ratios(l1, l2, lam, mu, t, kappa)
+    got = curvtrack.rr_speed_ratios(l1, l2, lam, mu, t, kappa)
     assert got.y_p == pytest.approx(y, rel=1e-9, abs=1e-9)
     assert got.n == pytest.approx(-(l1 + y) / y, rel=1e-9)  # eq. (13)
     # eq. (14) relates n' and (PJ)_x.
@@ -111,7 +111,7 @@ def test_paper_initial_pose_by_hand() -> None:
     t = np.array([-1.0, -slope]) / math.hypot(1.0, slope)
     curvature = -(-6e-6 * x + 2e-5) / (1.0 + slope * slope) ** 1.5
     assert curvature == pytest.approx(2.0574e-4, rel=1e-4)
-    got = curvtrack.speed_ratios(
+    got = curvtrack.rr_speed_ratios(
         500.0, 500.0, math.radians(-10.0), math.radians(20.0), t, curvature
     )
     assert got.y_p == pytest.approx(162.37, abs=0.01)
@@ -121,12 +121,27 @@ def test_paper_initial_pose_by_hand() -> None:
     assert abs(got.n_prime) > 25.0 > abs(got.m_prime)
 
 
+def test_the_package_attribute_is_the_module_of_the_speed_ratios() -> None:
+    """``curvtrack.speed_ratios`` is the module the README names for the concept (the
+    package once bound its function to that name, so ``import curvtrack.speed_ratios as
+    m`` gave the function), and the package's ``rr_speed_ratios`` is the module's."""
+    import importlib
+    import types
+
+    import curvtrack.speed_ratios as module
+
+    assert isinstance(module, types.ModuleType)
+    assert module is importlib.import_module("curvtrack.speed_ratios")
+    assert curvtrack.speed_ratios is module
+    assert curvtrack.rr_speed_ratios is module.rr_speed_ratios
+
+
 def test_tangent_must_be_unit() -> None:
     with pytest.raises(
         ValueError,
         match=r"^`tangent` must be a unit vector, but got tangent=\(1\.0, 1\.0\) \(norm 1\.414",
     ):
-        curvtrack.speed_ratios(500.0, 500.0, 0.1, 0.5, (1.0, 1.0), 0.0)
+        curvtrack.rr_speed_ratios(500.0, 500.0, 0.1, 0.5, (1.0, 1.0), 0.0)
 
 
 @pytest.mark.parametrize(
@@ -151,7 +166,7 @@ def test_speed_ratios_names_a_bad_argument(change: dict, error: type, message: s
     args["curvature"] = 0.0
     args |= change
     with pytest.raises(error, match=message):
-        curvtrack.speed_ratios(**args)
+        curvtrack.rr_speed_ratios(**args)
 
 
 def test_dwell_gives_infinite_ratio_not_an_error() -> None:
@@ -177,7 +192,7 @@ def test_the_pole_at_infinity_gives_the_joint_space_ratios(case: tuple, sense: f
     l1, l2, lam, mu, _, kappa = case
     # Exactly normal: its component along (cos lam, sin lam) is s c - c s, zero.
     t = sense * np.array([math.sin(lam), -math.cos(lam)])
-    got = curvtrack.speed_ratios(l1, l2, lam, mu, t, kappa)
+    got = curvtrack.rr_speed_ratios(l1, l2, lam, mu, t, kappa)
     assert math.isinf(got.y_p)
     n, n_prime = _joint_space_ratios(l1, l2, lam, mu, t, kappa)
     assert got.n == pytest.approx(n, rel=1e-9)
@@ -192,7 +207,7 @@ def test_the_pole_at_infinity_gives_the_joint_space_ratios(case: tuple, sense: f
             t[0] * math.sin(turn) + t[1] * math.cos(turn),
         ]
     )
-    off = curvtrack.speed_ratios(l1, l2, lam, mu, near, kappa)
+    off = curvtrack.rr_speed_ratios(l1, l2, lam, mu, near, kappa)
     assert math.isfinite(off.y_p)
     assert off.n_prime == pytest.approx(got.n_prime, rel=1e-6, abs=1e-9)
 
@@ -262,7 +277,7 @@ def test_at_a_dwell_the_other_driving_variable_has_the_same_ratios_by_either_rou
     norm = math.hypot(rx, ry)
     tx, ty = -ry / norm, rx / norm
     joint = speed_ratios_from_partials(arm.partials(lam, mu), tx, ty, 0.002)
-    pole = curvtrack.speed_ratios(500.0, 400.0, lam, mu, (tx, ty), 0.002)
+    pole = curvtrack.rr_speed_ratios(500.0, 400.0, lam, mu, (tx, ty), 0.002)
     if dwell == "lambda":  # mu drives: lambda stays, m = 0
         assert joint.m == pytest.approx(0.0, abs=1e-12)
         assert math.isfinite(joint.m_prime)
@@ -278,9 +293,9 @@ def test_a_stretched_arm_moving_across_its_line_has_no_second_order_ratios() -> 
     is the elbow's far end, y_p = l2, so n = -(l1 + y_p) / y_p = -2.25 and m = 1 / n (by
     hand, for 100 and 80 mm); no increment of either joint bends C's path, so n' and m'
     are not defined."""
-    from curvtrack.speed_ratios import rr_speed_ratios
+    from curvtrack.speed_ratios import _rr_speed_ratios
 
-    got = rr_speed_ratios(100.0, 80.0, 0.3, 0.0, math.cos(0.3), math.sin(0.3), 0.01)
+    got = _rr_speed_ratios(100.0, 80.0, 0.3, 0.0, math.cos(0.3), math.sin(0.3), 0.01)
     assert got.n == pytest.approx(-2.25, rel=1e-12)
     assert got.m == pytest.approx(-1.0 / 2.25, rel=1e-12)
     assert math.isnan(got.n_prime)
@@ -295,7 +310,7 @@ def test_tangents_along_the_axes_agree_with_the_joint_space_route(
 ) -> None:
     """A component of the tangent exactly 0, in the global frame or link 1's (lambda = 0)."""
     arm = RRArm(l1=100.0, l2=80.0)
-    pole = curvtrack.speed_ratios(100.0, 80.0, lam, mu, t, 0.01)
+    pole = curvtrack.rr_speed_ratios(100.0, 80.0, lam, mu, t, 0.01)
     joint = speed_ratios_from_partials(arm.partials(lam, mu), *t, 0.01)
     for name in ("n", "n_prime", "m", "m_prime"):
         assert getattr(pole, name) == pytest.approx(getattr(joint, name), rel=1e-9), name

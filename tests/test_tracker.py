@@ -39,19 +39,46 @@ def test_table1_reproduction(paper_run: TrackResult) -> None:
     assert s.traversed_length == pytest.approx(1700.0, rel=0.05)
 
 
-def test_mu_drives_at_the_start_and_lambda_through_the_mu_dwell(paper_run: TrackResult) -> None:
-    """Fig. 7a: lambda near a dwell at the start, a dwell of mu between increments 50 and 70."""
+def test_mu_drives_at_the_start_and_lambda_where_fig7a_shows_mu_dwell(
+    paper_run: TrackResult,
+) -> None:
+    """Fig. 7a: lambda near a dwell at the start; between increments 50 and 70, where the
+    paper shows a dwell of mu, mu moves slower than lambda and its curve against the
+    increment count is flat (lambda takes its small increments there; see the README)."""
     log = paper_run.log
     assert log.driving[0] is Driving.MU
     assert all(log.driving[k] is Driving.LAMBDA for k in range(50, 71))
     lam = np.degrees(log.lam)
     mu = np.degrees(log.mu)
-    # A dwell of mu: there mu moves far slower than lambda, and slower than anywhere else.
+    # There mu moves slower than lambda, and at under half its mean rate a step.
     dmu, dlam = np.abs(np.diff(mu)), np.abs(np.diff(lam))
     assert np.all(dmu[50:70] < 0.7 * dlam[50:70])
     assert np.mean(dmu[50:70]) < 0.5 * np.mean(dmu)
     # At the start lambda moves far slower than mu.
     assert np.all(dlam[:10] < 0.5 * dmu[:10])
+
+
+def test_mu_flattens_from_increment_50_to_76_by_the_small_increment_not_a_dwell(
+    paper_run: TrackResult,
+) -> None:
+    """The README's account of Fig. 7a's span: over increments 50-76 mu moves 0.28-0.33 deg
+    an increment, against 0.35-1.15 deg over 22-48, but lambda takes 0.5 deg there, not
+    1.5: per degree of lambda mu moves 0.55-0.66 deg, no dwell, and its speed ratio n is
+    near zero only at the correction at increment 87."""
+    log = paper_run.log
+    dlam = np.abs(np.diff(np.degrees(log.lam)))  # [k - 1]: increment k
+    dmu = np.abs(np.diff(np.degrees(log.mu)))
+    span, before = slice(49, 76), slice(21, 48)  # increments 50-76 and 22-48
+    assert np.allclose(dlam[span], 0.5)
+    assert np.allclose(dlam[before], 1.5)
+    assert (dmu[span].min(), dmu[span].max()) == pytest.approx((0.28, 0.33), abs=0.005)
+    assert (dmu[before].min(), dmu[before].max()) == pytest.approx((0.35, 1.15), abs=0.005)
+    ratio = dmu / dlam
+    assert (ratio[span].min(), ratio[span].max()) == pytest.approx((0.55, 0.66), abs=0.005)
+    assert (ratio[before].min(), ratio[before].max()) == pytest.approx((0.23, 0.77), abs=0.005)
+    n_at = {k: log.n[k] for k in range(len(log.step)) if log.correction[k]}
+    assert n_at[87] == pytest.approx(0.056, abs=0.0005)
+    assert all(abs(n) > 0.2 for k, n in n_at.items() if k < 87)
 
 
 def test_corrections_happen_exactly_when_an_error_limit_is_exceeded(paper_run: TrackResult) -> None:
@@ -529,3 +556,15 @@ def test_a_path_whose_start_is_out_of_reach_has_no_coverage() -> None:
         **{key: np.array([float(value)]) for key, value in figures.items()},
     )
     assert many["coverage"].tolist() == [0.0]
+
+
+def test_a_runs_repr_is_what_it_did_not_its_every_step(paper_run: TrackResult) -> None:
+    """A result typed at the prompt printed every logged list: some 37,000 characters."""
+    s = paper_run.summary
+    text = repr(paper_run)
+    assert len(text) < 300
+    assert text.startswith(f"TrackResult(steps={s.steps}, corrections={s.corrections}, ")
+    assert f"termination={s.termination!r}, path={paper_run.path.name!r}" in text
+    assert repr(paper_run.log) == (
+        f"StepLog({s.steps + 1} rows, corrections_lambda=6, corrections_mu=2, switches=1)"
+    )

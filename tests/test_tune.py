@@ -229,6 +229,35 @@ def test_track_best_yaml_gives_the_reported_metrics(
         assert summary[metric] == row[metric], metric
 
 
+def test_a_trials_rows_are_a_sweeps_rows_of_the_same_settings(
+    paper_tuning: tuple[Path, object], tmp_path: Path
+) -> None:
+    """``trials.csv`` is "a results table like a sweep's": after the trial's number, path,
+    parameters and run id, a sweep's columns in a sweep's order (``engine`` and the path's
+    lengths were left out), and for the same settings the same values but the wall time."""
+    from curvtrack.sweep.engine import run_study
+    from curvtrack.sweep.study import study_from_dict
+
+    out, _ = paper_tuning
+    trials = pd.read_parquet(out / "trials.parquet").head(3)
+    names = [c for c in trials.columns if c.startswith("tracker.")]
+    runs = [{n: float(row[n]) for n in names} for _, row in trials.iterrows()]
+    data = {"name": "same", "base": str(CONFIGS / "paper_table1.yaml")}
+    data["design"] = {"type": "list", "runs": runs}
+    swept = run_study(study_from_dict(data, source=tmp_path / "s.yaml"), out=tmp_path / "s")
+    sweep = swept.table
+    csv = pd.read_csv(out / "trials.csv")
+    assert list(sweep.columns[: 2 + len(names)]) == ["run_id", "path", *names]
+    rest = list(sweep.columns[2 + len(names) :])
+    assert list(csv.columns) == ["trial", "path", *names, "run_id", *rest]
+    mine = trials.drop(columns=["trial", "wall_time_s"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(
+        mine[list(sweep.columns.drop("wall_time_s"))],
+        sweep.drop(columns="wall_time_s"),
+        check_dtype=False,
+    )
+
+
 def test_outputs_are_written(paper_tuning: tuple[Path, object]) -> None:
     out, outcome = paper_tuning
     trials = pd.read_csv(out / "trials.csv")

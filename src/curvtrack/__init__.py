@@ -1,15 +1,16 @@
 """curvtrack: curvature-theory path tracking for planar two-DOF robots.
 
 The names most scripts need are here; all but the speed ratios load on first use, so that
-``import curvtrack`` stays cheap.
+``import curvtrack`` stays cheap. ``curvtrack.speed_ratios`` is the module of the speed
+ratios; :func:`rr_speed_ratios` is the RR arm's, by the pole and the inflection circle.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from curvtrack.speed_ratios import SpeedRatios, speed_ratios
+from curvtrack._lazy import attach
+from curvtrack.speed_ratios import SpeedRatios, rr_speed_ratios
 
 if TYPE_CHECKING:
     from curvtrack.config import load_track_config, run_track
@@ -27,8 +28,8 @@ __all__ = [
     "TrackerSettings",
     "__version__",
     "load_track_config",
+    "rr_speed_ratios",
     "run_track",
-    "speed_ratios",
     "track",
 ]
 
@@ -41,13 +42,4 @@ _HOMES = {
     "track": "curvtrack.tracker",
 }
 
-
-def __dir__() -> list[str]:
-    # The names loaded on first use too, for completion and help().
-    return sorted({*globals(), *__all__})
-
-
-def __getattr__(name: str) -> Any:
-    if name in _HOMES:
-        return getattr(importlib.import_module(_HOMES[name]), name)
-    raise AttributeError(f"module 'curvtrack' has no attribute {name!r}")
+__getattr__, __dir__ = attach(__name__, _HOMES)

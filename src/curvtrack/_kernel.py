@@ -1,6 +1,6 @@
 """The compiled tracking loop of the fast engine (numba, ``nopython``).
 
-Every function mirrors one in the reference (``tracker.track``, ``paths``, ``rr_speed_ratios``,
+Every function mirrors one in the reference (``tracker.track``, ``paths``, ``_rr_speed_ratios``,
 ``RRArm``) operation for operation, in the same order, so that the floating-point results
 are the same bits: threshold decisions then cannot differ. ``hypot`` is CPython's
 ``math.hypot`` (its correctly rounded ``vector_norm``), not the C library's, which differs
@@ -649,7 +649,7 @@ def _ratio(num: float, den: float) -> float:
 
 @_jit
 def speed_ratios(l1, l2, lam, mu, tx, ty, curvature):  # type: ignore[no-untyped-def]
-    """``rr_speed_ratios``: n, n', m, m'."""
+    """``_rr_speed_ratios``: n, n', m, m'."""
     c1, s1 = math.cos(lam), math.sin(lam)
     c12, s12 = math.cos(lam + mu), math.sin(lam + mu)
     vx, vy = l2 * c12, l2 * s12

@@ -95,6 +95,7 @@ __all__ = [
     "parse_yaml_text",
     "path_config_from_dict",
     "plain_name_problem",
+    "require_file_path",
     "run_track",
 ]
 
@@ -355,6 +356,16 @@ def _load_text(text: str, where: str) -> object:
         raise ConfigError(where, f"malformed YAML: {exc}", origin=where) from None
 
 
+def require_file_path(key: str, value: object) -> Path:
+    """``value`` as a :class:`~pathlib.Path`; a ``TypeError`` naming ``key`` when it is no
+    file's path (``Path(42)`` said only "expected str, bytes or os.PathLike object")."""
+    if not isinstance(value, str | os.PathLike):
+        raise TypeError(
+            f"`{key}` must be a file's path (a str or a Path), but got {key}={value!r}."
+        )
+    return Path(value)
+
+
 def no_such_file(path: Path, kind: str = "file") -> str:
     """What to say of a ``path`` that does not exist: a dangling link names its target."""
     if path.is_symlink():
@@ -364,7 +375,7 @@ def no_such_file(path: Path, kind: str = "file") -> str:
 
 def _read_yaml_file(source: str | Path) -> tuple[object, str, Path]:
     """The parsed document of a file, its name for messages, and its directory."""
-    path = Path(source)
+    path = require_file_path("source", source)
     where = str(source)
     if not path.exists():
         raise ConfigError(where, no_such_file(path), origin=where)

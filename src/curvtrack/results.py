@@ -83,6 +83,13 @@ class StepLog:
     corrections_mu: int = 0
     switches: int = 0
 
+    def __repr__(self) -> str:
+        # Its columns are lists of every step: a repr of them was tens of kB.
+        return (
+            f"StepLog({len(self.step)} rows, corrections_lambda={self.corrections_lambda}, "
+            f"corrections_mu={self.corrections_mu}, switches={self.switches})"
+        )
+
     def count_correction(self, driving: Driving) -> None:
         if driving is Driving.LAMBDA:
             self.corrections_lambda += 1
@@ -251,6 +258,16 @@ class TrackResult:
     mechanism: Mechanism
     path: DesiredPath
     reachable_length: float
+
+    def __repr__(self) -> str:
+        # What a run did, not its every step (the log's repr) nor the path's address.
+        s = self.summary
+        return (
+            f"TrackResult(steps={s.steps}, corrections={s.corrections}, switches={s.switches}, "
+            f"max_position_error={s.max_position_error:.6g} mm, "
+            f"termination={s.termination!r}, path={self.path.name!r}, "
+            f"mechanism={self.mechanism!r})"
+        )
 
     @property
     def summary(self) -> TrackSummary:

@@ -9,7 +9,8 @@ Two routes live here.
   ``C(lam, mu(lam))`` have the desired tangent and curvature. It holds for every two-DOF
   system and is what a mechanism without its own invariants uses.
 
-Both take plain floats because the tracker calls them at every correction point.
+:func:`rr_speed_ratios` checks its arguments and calls ``_rr_speed_ratios``, which the
+tracker calls at every correction point: plain floats, unchecked.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 
 from curvtrack._numbers import is_number, require_length, require_numbers
 
-__all__ = ["SpeedRatios", "rr_speed_ratios", "speed_ratios", "speed_ratios_from_partials"]
+__all__ = ["SpeedRatios", "rr_speed_ratios", "speed_ratios_from_partials"]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -69,7 +70,7 @@ def _translating(l1: float, x_c: float, t_x: float, curvature: float, y_p: float
     return SpeedRatios(n=-1.0, n_prime=ratio, m=-1.0, m_prime=ratio, y_p=y_p, pj_x=math.nan)
 
 
-def rr_speed_ratios(
+def _rr_speed_ratios(
     l1: float, l2: float, lam: float, mu: float, tx: float, ty: float, curvature: float
 ) -> SpeedRatios:
     """Speed ratios of the RR arm by the pole and the inflection circle (Section 4).
@@ -117,7 +118,7 @@ def rr_speed_ratios(
     return SpeedRatios(n=n, n_prime=n_prime, m=m, m_prime=m_prime, y_p=y_p, pj_x=pj_x)
 
 
-def speed_ratios(
+def rr_speed_ratios(
     l1: float,
     l2: float,
     lam: float,
@@ -125,7 +126,8 @@ def speed_ratios(
     tangent: Sequence[float],
     curvature: float,
 ) -> SpeedRatios:
-    """Speed ratios of an RR arm with links ``l1``, ``l2`` (mm) at pose ``(lam, mu)`` (rad).
+    """Speed ratios of an RR arm with links ``l1``, ``l2`` (mm) at pose ``(lam, mu)`` (rad),
+    by the pole and the inflection circle (Section 4).
 
     ``tangent`` is the desired unit tangent at C in the global frame; ``curvature`` (1/mm)
     is signed relative to it, positive turning left. Arguments of the wrong kind are a
@@ -151,7 +153,7 @@ def speed_ratios(
         raise ValueError(
             f"`tangent` must be a unit vector, but got tangent=({tx!r}, {ty!r}) (norm {norm!r})."
         )
-    return rr_speed_ratios(
+    return _rr_speed_ratios(
         float(l1), float(l2), float(lam), float(mu), tx / norm, ty / norm, float(curvature)
     )
 

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from curvtrack._numbers import is_number, require_length
-from curvtrack.speed_ratios import SpeedRatios, rr_speed_ratios
+from curvtrack.speed_ratios import SpeedRatios, _rr_speed_ratios
 
 __all__ = ["RRArm", "UnreachableError"]
 
@@ -73,7 +73,7 @@ class RRArm:
     def speed_ratios(
         self, lam: float, mu: float, tx: float, ty: float, curvature: float
     ) -> SpeedRatios:
-        return rr_speed_ratios(self.l1, self.l2, lam, mu, tx, ty, curvature)
+        return _rr_speed_ratios(self.l1, self.l2, lam, mu, tx, ty, curvature)
 
     def reach_margin(self, x: float, y: float) -> float:
         r = math.hypot(x, y)

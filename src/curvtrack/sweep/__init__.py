@@ -12,8 +12,9 @@ does not import pandas and the engine with it.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from curvtrack._lazy import attach
 
 if TYPE_CHECKING:
     from curvtrack.sweep.designs import StudyError
@@ -31,8 +32,4 @@ _HOMES = {
     "load_study": "curvtrack.sweep.study",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _HOMES:
-        return getattr(importlib.import_module(_HOMES[name]), name)
-    raise AttributeError(f"module 'curvtrack.sweep' has no attribute {name!r}")
+__getattr__, __dir__ = attach(__name__, _HOMES)

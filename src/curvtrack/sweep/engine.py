@@ -32,6 +32,7 @@ import pandas as pd
 
 from curvtrack import __version__
 from curvtrack._cpus import available_cpus, require_workers
+from curvtrack.config import require_file_path
 from curvtrack.sweep.designs import WorkerLost
 from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore, column_array, table_frame
@@ -784,7 +785,7 @@ def run(
     take) or ``reference``; the table's ``engine`` column says which gave each row.
     """
     if not isinstance(study, Study):
-        study = load_study(study)
+        study = load_study(require_file_path("study", study))
     return run_study(
         study,
         workers=workers,

@@ -43,6 +43,7 @@ from curvtrack.config import (
     no_such_file,
     parse_yaml_text,
     plain_name_problem,
+    require_file_path,
 )
 from curvtrack.sweep.designs import (
     Categorical,
@@ -563,7 +564,7 @@ def load_yaml(source: Path, kind: str = "study file") -> tuple[Any, str]:
 
 def load_study(source: str | Path) -> Study:
     """Read and validate a study file; raise :class:`StudyError` with a one-line message."""
-    source = Path(source)
+    source = require_file_path("source", source)
     data, text = load_yaml(source)
     if data is None:
         raise StudyError(f"{source}: the study file is empty")

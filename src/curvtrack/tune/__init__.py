@@ -31,6 +31,7 @@ def tune(
     """Run (or resume) the tuning of ``study``; write its outputs into ``out``."""
     from curvtrack._cpus import require_workers
     from curvtrack._numbers import is_whole_number
+    from curvtrack.config import require_file_path
     from curvtrack.sweep.study import Study, load_study
     from curvtrack.tune.engine import Tuner, run_workers
     from curvtrack.tune.report import collect, write_outputs
@@ -43,7 +44,7 @@ def tune(
             raise ValueError(f"`trials >= 1` must hold, but got {trials=!r}.")
     workers = require_workers(workers)
     if not isinstance(study, Study):
-        study = load_study(study)
+        study = load_study(require_file_path("study", study))
     folder = Path("runs") / study.name if out is None else Path(out)
     tuner = Tuner(study, out=folder, storage=storage)
     count = tuner.spec.trials if trials is None else trials

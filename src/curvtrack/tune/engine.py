@@ -517,15 +517,19 @@ def _str_keys(row: Mapping[Any, Any]) -> dict[str, Any]:
     return {str(k): v for k, v in row.items()}
 
 
-def _metrics_only(row: Mapping[str, Any]) -> dict[str, Any]:
-    """A stored run row without the columns that belong to a trial (number, parameters)."""
-    keep = {"run_id", "status", "error", "wall_time_s", "config"}
+def run_columns() -> tuple[str, ...]:
+    """The columns of a run in ``trials.csv``, after the trial's own (number, path,
+    parameters): a sweep's results table's, in its order."""
     from curvtrack.sweep.study import METRICS
 
-    keep.update(METRICS)
-    # In the row's order: a set's order changes with the process's hash seed, and so would
-    # the columns of ``trials.csv``.
-    return {k: v for k, v in row.items() if k in keep}
+    lengths = ("path_length", "reachable_length", "traversed_length")
+    return ("run_id", "status", "error", "engine", *METRICS, "wall_time_s", "config", *lengths)
+
+
+def _metrics_only(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A stored run row without the columns that belong to a trial (number, parameters),
+    in the order of :func:`run_columns`: the engines' rows order their keys differently."""
+    return {k: row[k] for k in run_columns() if k in row}
 
 
 #: The Optuna study's user attribute that says what its trials' values are.

@@ -11,7 +11,7 @@ import yaml
 
 from curvtrack.config import config_from_dict, run_track
 from curvtrack.sweep.store import atomic_write, atomic_write_text, column_array
-from curvtrack.tune.engine import TuneOutcome, Tuner
+from curvtrack.tune.engine import TuneOutcome, Tuner, run_columns
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -55,10 +55,7 @@ def collect(tuner: Tuner, told: int = 0) -> TuneOutcome:
     if stored.empty:
         # No trial told yet (interrupted at once): the table's header all the same, for
         # readers of trials.csv (an empty file is no CSV to pandas).
-        from curvtrack.sweep.study import METRICS
-
-        columns = ["trial", "path", *names, "run_id", "status", "error", *METRICS]
-        stored = pd.DataFrame(columns=[*columns, "wall_time_s", "config"])
+        stored = pd.DataFrame(columns=["trial", "path", *names, *run_columns()])
     elif "trial" in stored:
         stored = pd.concat(
             [pd.read_parquet(f) for f in tuner.store.part_files()], ignore_index=True

@@ -428,7 +428,11 @@ def test_bench_checks_its_output_file_before_measuring(
             rf"^curvtrack: error: argument --out: {re.escape(repr(str(tmp_path)))} is a folder; "
             r"name a file \(see `curvtrack bench --help`\)$",
         ),
-        (tmp_path / "a_file" / "bench.json", r"^curvtrack: error: Not a directory: .*a_file"),
+        (
+            tmp_path / "a_file" / "bench.json",
+            r"^curvtrack: error: argument --out: '.*/a_file/bench\.json' is inside '.*/a_file', "
+            r"a file; name a file",
+        ),
         # The probe's temporary file was named, not the file asked for (/proc takes no new
         # file, even from root).
         (
@@ -660,6 +664,24 @@ def test_an_output_folder_that_is_a_file_names_the_option(
     assert file.read_text() == ""
 
 
+@pytest.mark.parametrize("command", ["compare", "bench"])
+def test_an_output_file_inside_a_file_names_the_option(
+    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``compare --out afile/x.png`` said ``File exists: afile`` and ``bench --out
+    afile/x.json`` ``Not a directory: afile``, naming no option."""
+    file = tmp_path / "afile"
+    file.write_text("")
+    out = file / ("x.png" if command == "compare" else "x.json")
+    given = {"compare": ["a.yaml", "b.yaml"], "bench": ["--quick"]}
+    assert main([command, *given[command], "--out", str(out)]) == 2
+    assert capsys.readouterr().err == (
+        f"curvtrack: error: argument --out: {str(out)!r} is inside {str(file)!r}, a file; "
+        f"name a file (see `curvtrack {command} --help`)\n"
+    )
+    assert file.read_text() == ""
+
+
 @pytest.mark.parametrize("command", ["track", "sweep", "reproduce"])
 @pytest.mark.parametrize("inside", [False, True])
 def test_an_output_folder_that_is_a_dangling_link_names_it(
@@ -695,3 +717,51 @@ def test_the_command_leaves_ctrl_c_at_its_exit_to_the_signals_default(
     finally:
         signal.signal(signal.SIGINT, previous)
     assert capsys.readouterr().out == f"curvtrack {__version__}\n"
+
+
+def test_ctrl_c_again_as_the_command_reports_the_first_is_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A second Ctrl-C that came while :func:`main` said "interrupted", or before Ctrl-C's
+    default was back, printed a traceback from :func:`console`."""
+    import signal
+
+    import curvtrack.cli as cli
+
+    def reporting(argv: object = None) -> int:
+        print("curvtrack: interrupted", file=sys.stderr)
+        raise KeyboardInterrupt  # the second, as the first is reported
+
+    monkeypatch.setattr(cli, "main", reporting)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert console() == 130
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert capsys.readouterr().err == "curvtrack: interrupted\n"  # said once
+
+
+@pytest.mark.parametrize("given", [True, False], ids=["--out", "the default folder"])
+def test_track_refuses_to_replace_its_own_config_file(
+    given: bool,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """``track config.yaml --out .`` replaced the user's file, comments and all, with the
+    resolved config (and ``track runs/<name>/config.yaml`` its own, by the default
+    folder): refused, exit status 2, the file as it was."""
+    monkeypatch.chdir(tmp_path)
+    folder = tmp_path if given else tmp_path / "runs" / "paper_table1"
+    folder.mkdir(parents=True, exist_ok=True)
+    mine = folder / "config.yaml"
+    text = "# my notes\n" + packaged_config("paper_table1").read_text()
+    mine.write_text(text)
+    argv = ["track", str(mine), "--no-plot", *(["--out", str(folder)] if given else [])]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("curvtrack: error: --out")
+    assert f"holds the config file {str(mine)!r} itself" in err
+    assert mine.read_text() == text
+    assert sorted(p.name for p in folder.iterdir()) == ["config.yaml"]

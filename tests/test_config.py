@@ -1091,3 +1091,19 @@ def test_a_file_argument_that_is_no_path_is_named(load: str, key: str, value: ob
     message = rf"^`{key}` must be a file's path \(a str or a Path\), but got {key}={given}\.$"
     with pytest.raises(TypeError, match=message):
         function(value)
+
+
+@pytest.mark.parametrize(("key", "tail"), [("name", "x"), ("path.name", "ü")])
+def test_a_name_is_at_most_200_bytes_the_file_systems_limit_less_a_margin(
+    key: str, tail: str
+) -> None:
+    """A 300-character name was refused only when its folder was made: ``File name too
+    long``, naming no key. 200 bytes pass; one character more (two bytes for ``ü``) do
+    not, counted in UTF-8 as the file system counts them."""
+    assert config_from_dict(apply_overrides(paper(), {key: "x" * 200})) is not None
+    too_long = "x" * (201 - len(tail.encode())) + tail  # 201 bytes, 200 characters for ü
+    config_error(
+        apply_overrides(paper(), {key: too_long}),
+        rf"^{re.escape(key)}: must be at most 200 bytes long \(it names folders and files\), "
+        r"but got 201 bytes, starting 'x{20}'$",
+    )

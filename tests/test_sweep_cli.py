@@ -711,6 +711,55 @@ def test_sigterm_stops_a_sweep_as_ctrl_c_does_and_says_so(
     assert set(table["status"]) <= {"ok", "pending"}
 
 
+@pytest.mark.parametrize(
+    ("first", "second", "expected"),
+    [
+        (signal.SIGINT, signal.SIGINT, (130, "curvtrack: interrupted\n")),
+        (signal.SIGTERM, signal.SIGTERM, (143, "curvtrack: terminated (SIGTERM)\n")),
+        # No first: a Ctrl-C that comes as the finished sweep writes its table.
+        (None, signal.SIGINT, (130, "curvtrack: interrupted\n")),
+    ],
+    ids=["SIGINT twice", "SIGTERM twice", "SIGINT at the end"],
+)
+def test_ctrl_c_again_while_the_table_is_written_is_held_until_it_is(
+    small_study: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    first: signal.Signals | None,
+    second: signal.Signals,
+    expected: tuple[int, str],
+) -> None:
+    """Ctrl-C again in the middle of the table's write (a quick double Ctrl-C) ended the
+    write: no ``results.parquet``, the finished rows only in ``parts/``, or a traceback.
+    Now it is held until the table and the manifest are written."""
+    from curvtrack.sweep import engine, store
+
+    real_columns, real_write = engine.design_columns, store.ResultsStore.write_table
+
+    def interrupted(*args: Any, **kwargs: Any) -> Any:
+        if first is not None:
+            os.kill(os.getpid(), first)
+        return real_columns(*args, **kwargs)
+
+    def written(*args: Any, **kwargs: Any) -> Any:
+        os.kill(os.getpid(), second)  # taken at once, but for the hold
+        return real_write(*args, **kwargs)
+
+    monkeypatch.setattr(engine, "design_columns", interrupted)
+    monkeypatch.setattr(store.ResultsStore, "write_table", written)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        status = main(["sweep", str(small_study), "--out", str(tmp_path / "o"), "--no-plot"])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert (status, capsys.readouterr().err) == expected
+    table = pd.read_parquet(tmp_path / "o" / "results.parquet")
+    assert len(table) == len(pd.read_csv(tmp_path / "o" / "results.csv")) == 6
+    assert set(table["status"]) <= {"ok", "pending"}
+    assert json.loads((tmp_path / "o" / "manifest.json").read_text())["runs"] == 6
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux's /proc")
 @pytest.mark.parametrize(
     "command",

@@ -624,6 +624,12 @@ def test_bad_tune_commands_exit_2(
         ({"type": "nsga2", "population_size": 40.5}, r"population_size: must be int for nsga2"),
         ({"type": "qmc", "scramble": "yes"}, r"tune\.sampler\.scramble: must be bool for qmc"),
         ({"type": "cmaes", "n_startup_trials": True}, r"n_startup_trials: must be int for cmaes"),
+        # Optuna took these, and CMA-ES proposed one setting over and over.
+        (
+            {"type": "cmaes", "sigma0": -1},
+            r"^tune\.sampler\.sigma0: must be > 0 for cmaes, but got -1$",
+        ),
+        ({"type": "cmaes", "sigma0": 0.0}, r"^tune\.sampler\.sigma0: must be > 0 for cmaes"),
         (
             {"type": "tpe", "n_start": 5},
             r"^tune\.sampler: unknown option 'n_start' for tpe; valid options: .*n_startup_trials",
@@ -980,31 +986,14 @@ def test_constraints_hold_on_every_path_whatever_the_aggregate(
     assert errors["paper"] > 10.0 > errors.mean()
 
 
-@pytest.mark.parametrize(
-    ("signum", "status", "said"),
-    [
-        ("SIGINT", 130, "curvtrack: interrupted"),
-        # As a scheduler sends it: the workers died of it, their trials left running, and
-        # the tuning waited half a minute for them, then found the lock one had left.
-        ("SIGTERM", 143, "curvtrack: terminated (SIGTERM)"),
-    ],
-)
-def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
-    write_study: Callable[..., Path], tmp_path: Path, signum: str, status: int, said: str
-) -> None:
-    """Ctrl-C, sent as a terminal sends it to the whole process group, while two worker
-    processes tune: exit status 130, one line on stderr (no worker's traceback, no leaked
-    semaphores), and every trial in the storage told, none left running."""
-    import signal
+def _tuning_on_two_workers(python: list[str], study: Path, out: Path) -> subprocess.Popen[str]:
+    """``curvtrack tune`` of ``study`` on two workers, run by ``python``'s arguments, in a
+    process group of its own, once the workers have told a few batches."""
     import time
 
-    import optuna
-
-    study = tuned(write_study, "tune: {{sampler: {{type: random, seed: 2}}, trials: 20000}}\n")
-    out = tmp_path / "o"
-    command = [sys.executable, "-m", "curvtrack", "tune", str(study), "--workers", "2"]
+    command = ["tune", str(study), "--workers", "2", "--out", str(out), "--no-plot"]
     process = subprocess.Popen(
-        [*command, "--out", str(out), "--no-plot"],
+        [sys.executable, *python, *command],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -1020,7 +1009,45 @@ def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline, "the workers told no trials"
         time.sleep(0.2)
-    os.killpg(process.pid, getattr(signal, signum))
+    return process
+
+
+@pytest.mark.parametrize(
+    ("signum", "status", "said", "times"),
+    [
+        ("SIGINT", 130, "curvtrack: interrupted", 1),
+        # As a scheduler sends it: the workers died of it, their trials left running, and
+        # the tuning waited half a minute for them, then found the lock one had left.
+        ("SIGTERM", 143, "curvtrack: terminated (SIGTERM)", 1),
+        # Twice, 50 ms apart: the second ended the wait for the workers, and the pool's
+        # SIGTERM only asked them to stop, so the tuning hung for good. It is held now.
+        ("SIGINT", 130, "curvtrack: interrupted", 2),
+        ("SIGTERM", 143, "curvtrack: terminated (SIGTERM)", 2),
+    ],
+)
+def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
+    write_study: Callable[..., Path],
+    tmp_path: Path,
+    signum: str,
+    status: int,
+    said: str,
+    times: int,
+) -> None:
+    """Ctrl-C, sent as a terminal sends it to the whole process group, while two worker
+    processes tune: exit status 130, one line on stderr (no worker's traceback, no leaked
+    semaphores), and every trial in the storage told, none left running. Sent twice, the
+    same: the second is held while the workers tell their batch."""
+    import signal
+    import time
+
+    import optuna
+
+    study = tuned(write_study, "tune: {{sampler: {{type: random, seed: 2}}, trials: 20000}}\n")
+    out = tmp_path / "o"
+    process = _tuning_on_two_workers(["-m", "curvtrack"], study, out)
+    for k in range(times):
+        time.sleep(0.05 * k)
+        os.killpg(process.pid, getattr(signal, signum))
     _, err = process.communicate(timeout=120)
     assert process.returncode == status
     assert err.splitlines() == [said]
@@ -1028,6 +1055,31 @@ def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
     trials = optuna.load_study(study_name="t", storage=storage).get_trials()
     assert 0 < len(trials) < 20000
     assert {t.state for t in trials} == {optuna.trial.TrialState.COMPLETE}
+    assert set(pd.read_csv(out / "trials.csv")["trial"]) == {t.number for t in trials}
+
+
+def test_tuning_workers_past_their_grace_are_ended_not_waited_for_forever(
+    write_study: Callable[..., Path], tmp_path: Path
+) -> None:
+    """Workers that outlast the grace after Ctrl-C are ended by the pool: its SIGTERM only
+    asked them to stop, and the tuning hung for good (here the grace is none at all, so the
+    workers are ended in the middle of a batch, maybe of a journal's record)."""
+    import signal
+
+    study = tuned(write_study, "tune: {{sampler: {{type: random, seed: 2}}, trials: 20000}}\n")
+    out = tmp_path / "o"
+    code = (
+        "import sys\nfrom curvtrack.tune import engine\nfrom curvtrack.cli import main\n"
+        "engine._WORKER_GRACE_S = 0.0\nsys.exit(main(sys.argv[1:]))"
+    )
+    process = _tuning_on_two_workers(["-c", code], study, out)
+    process.send_signal(signal.SIGINT)  # the parent only: the workers tune on
+    _, err = process.communicate(timeout=60)
+    # Ended mid-record, a worker leaves the journal to be mended (the message says how).
+    assert (process.returncode, err.splitlines()[-1:]) in (
+        (130, ["curvtrack: interrupted"]),
+        (2, [line for line in err.splitlines()[-1:] if "optuna.journal" in line]),
+    ), err
 
 
 def test_an_interrupt_keeps_the_trials_told(

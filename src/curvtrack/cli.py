@@ -159,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument(
         "--out",
         metavar="FILE",
-        type=_out_path,
+        type=_out_figure,
         default=Path("compare.png"),
         help="the figure file (default: compare.png)",
     )
@@ -309,12 +309,21 @@ def format_pairs(pairs: Sequence[tuple[str, str]]) -> str:
 
 
 def _cmd_track(args: argparse.Namespace) -> int:
-    from curvtrack.config import load_track_config, run_track
-    from curvtrack.reproduce import write_run
+    from curvtrack.config import ConfigError, load_track_config, run_track
+    from curvtrack.reproduce import CONFIG_FILE, write_run
 
     config = load_track_config(args.config, args.overrides)
-    result = run_track(config)
     out: Path = args.out if args.out is not None else Path("runs", config.name)
+    written = out / CONFIG_FILE
+    if written.exists() and written.samefile(args.config):
+        # The user's own file, its comments and all, was replaced with the resolved config.
+        option = "--out" if args.out is not None else "--out (default runs/<name>)"
+        raise ConfigError(
+            option,
+            f"{str(out)!r} holds the config file {str(args.config)!r} itself, which the run "
+            f"would replace with its resolved config; name another folder",
+        )
+    result = run_track(config)
     write_run(result, out, config=config.resolved(), plot=args.plot)
     pairs = [("config", config.name), *_summary_lines(result.summary), ("output", str(out))]
     print(format_pairs(pairs))
@@ -535,9 +544,15 @@ def console() -> int:
     sweep's threads and worker processes: Ctrl-C there printed a traceback from inside
     ``threading``. Everything is written by then, so Ctrl-C there ends the process as
     the signal does by default."""
-    status = main()
-    if threading.current_thread() is threading.main_thread():
+    try:
+        status = main()
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+    except KeyboardInterrupt:
+        # Ctrl-C again while :func:`main` reported the first (it said so once), or before
+        # the default was back: a traceback from these lines.
         signal.signal(signal.SIGINT, signal.SIG_DFL)
+        return EXIT_INTERRUPTED
     return status
 
 
@@ -568,10 +583,20 @@ def _out_path(text: str) -> Path:
 
 
 def _out_file(text: str) -> Path:
-    """An output file: not empty, and not a folder (``Is a directory`` named no option)."""
+    """An output file: not empty, not a folder (``Is a directory`` named no option), and
+    no folder above it a file (``File exists`` or ``Not a directory`` named neither)."""
     path = _out_path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a folder; name a file")
+    _no_file_above(text, path, path.parents, "a file")
+    return path
+
+
+def _out_figure(text: str) -> Path:
+    """A figure file: as :func:`_out_file`, but a folder is left to ``check_figure_file``,
+    whose message names a file to give."""
+    path = _out_path(text)
+    _no_file_above(text, path, path.parents, "a file")
     return path
 
 
@@ -579,15 +604,21 @@ def _out_folder(text: str) -> Path:
     """An output folder: not empty, and neither it nor a folder above it a file (the
     error would otherwise name a file inside it, and not the option)."""
     path = _out_path(text)
-    for part in (path, *path.parents):
+    _no_file_above(text, path, (path, *path.parents), "a folder")
+    return path
+
+
+def _no_file_above(text: str, path: Path, parts: Sequence[Path], kind: str) -> None:
+    """Refuse ``path`` (as given, ``text``) when one of ``parts``, itself or the folders
+    above it, is a file or a dangling link: nothing can be made there."""
+    for part in parts:
         if part.exists() and not part.is_dir():
             what = "is a file" if part == path else f"is inside {str(part)!r}, a file"
-            raise argparse.ArgumentTypeError(f"{text!r} {what}; name a folder")
+            raise argparse.ArgumentTypeError(f"{text!r} {what}; name {kind}")
         if part.is_symlink() and not part.exists():  # it said "File exists"
             link = f"a symbolic link to {os.readlink(part)!r}, which does not exist"
             what = f"is {link}" if part == path else f"is inside {str(part)!r}, {link}"
-            raise argparse.ArgumentTypeError(f"{text!r} {what}; name a folder")
-    return path
+            raise argparse.ArgumentTypeError(f"{text!r} {what}; name {kind}")
 
 
 def _fail(message: str) -> int:

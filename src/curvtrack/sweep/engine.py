@@ -32,6 +32,7 @@ import pandas as pd
 
 from curvtrack import __version__
 from curvtrack._cpus import available_cpus, require_workers
+from curvtrack._signals import InterruptHeld
 from curvtrack.config import require_file_path
 from curvtrack.sweep.designs import WorkerLost
 from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
@@ -467,34 +468,38 @@ def run_study(
     finally:
         bar.close()
         computed = store.rows_written - invalid
-        if design is None:
-            # An interrupted sweep's table still lists every run; an interrupt inside the
-            # expansion ended its generator, so the study is expanded again.
-            parts.extend(chunks)
-            expansion = Expansion.join(parts) if parts else study.expand_columns()
-            if len(expansion.run_ids) != total:
-                expansion = study.expand_columns()
         try:
-            arrow = None
-            if design is not None and not done:
-                # A new study's rows all held, in design order: straight into the table.
-                held = store.held_columns()
-                if held is not None:
-                    arrow = table_of_held(study, expansion, held, design)
-                    names = list(held)
-            if arrow is None:
-                stored = store.load_table()
-                arrow = materialize(study, expansion, stored, design)
-                names = [] if stored is None else stored.column_names
-            # The table's columns of stored values (a config comes from the design).
-            kept = [c for c in names if c != "config"]
-            manifest = functools.partial(
-                _manifest, study, started, arrow, computed, skipped, workers, batch_size
-            )
-            store.write_table(arrow, manifest, stored=kept)
+            if design is None:
+                # An interrupted sweep's table still lists every run; an interrupt inside
+                # the expansion ended its generator, so the study is expanded again (Ctrl-C
+                # again ends that, with what is finished stored as a part).
+                parts.extend(chunks)
+                expansion = Expansion.join(parts) if parts else study.expand_columns()
+                if len(expansion.run_ids) != total:
+                    expansion = study.expand_columns()
+            # Ctrl-C (or SIGTERM) meanwhile is held: it lost the table half written.
+            with InterruptHeld() as ending:
+                arrow = None
+                if design is not None and not done:
+                    # A new study's rows all held, in design order: straight into the table.
+                    held = store.held_columns()
+                    if held is not None:
+                        arrow = table_of_held(study, expansion, held, design)
+                        names = list(held)
+                if arrow is None:
+                    stored = store.load_table()
+                    arrow = materialize(study, expansion, stored, design)
+                    names = [] if stored is None else stored.column_names
+                # The table's columns of stored values (a config comes from the design).
+                kept = [c for c in names if c != "config"]
+                manifest = functools.partial(
+                    _manifest, study, started, arrow, computed, skipped, workers, batch_size
+                )
+                store.write_table(arrow, manifest, stored=kept)
         finally:
-            store.write_held()  # when the table was not written
-    if interrupted:
+            with InterruptHeld():
+                store.write_held()  # when the table was not written
+    if interrupted or ending.pending:
         raise KeyboardInterrupt
     return SweepOutcome(
         results=arrow,

@@ -31,6 +31,7 @@ def tune(
     """Run (or resume) the tuning of ``study``; write its outputs into ``out``."""
     from curvtrack._cpus import require_workers
     from curvtrack._numbers import is_whole_number
+    from curvtrack._signals import InterruptHeld
     from curvtrack.config import require_file_path
     from curvtrack.sweep.study import Study, load_study
     from curvtrack.tune.engine import Tuner, run_workers
@@ -51,8 +52,10 @@ def tune(
     try:
         told = run_workers(tuner, trials=count, workers=workers, progress=progress)
     except KeyboardInterrupt:
-        # Every trial told so far is in the storage; write the outputs of those, then stop.
-        write_outputs(collect(tuner), tuner, plot=False)
+        # Every trial told so far is in the storage; write the outputs of those, then stop
+        # (Ctrl-C again meanwhile is held: it lost the tables half written).
+        with InterruptHeld():
+            write_outputs(collect(tuner), tuner, plot=False)
         raise
     outcome = collect(tuner, told)
     write_outputs(outcome, tuner, plot=plot)

@@ -12,18 +12,20 @@ running the command again resumes it, and several worker processes can share it.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
 import os
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from curvtrack._signals import InterruptHeld
 from curvtrack.config import ConfigError, config_from_dict
 from curvtrack.sweep.designs import Categorical, Parameter, Range, StudyError
 from curvtrack.sweep.store import ResultsStore
@@ -434,7 +436,7 @@ class Tuner:
                 # Ctrl-C is held while trials are asked for and told: one that came
                 # between the two would leave the trials asked running in the storage.
                 asked: list[optuna.trial.Trial] = []
-                with _InterruptHeld() as held, warnings.catch_warnings():
+                with InterruptHeld() as held, warnings.catch_warnings():
                     warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                     while len(asked) < size and not held.pending:
                         asked.append(study.ask(fixed_distributions=self.dists))
@@ -445,10 +447,10 @@ class Tuner:
                 try:
                     records = self.evaluate([t.params for t in asked])
                 except KeyboardInterrupt:
-                    with _InterruptHeld():
+                    with InterruptHeld():
                         _tell_interrupted(study, asked)
                     raise
-                with _InterruptHeld() as held:
+                with InterruptHeld() as held:
                     # The rows first: a kill between the two leaves rows of trials not told
                     # (left out of the tables), not a told trial without its rows.
                     pairs = zip(asked, records, strict=True)
@@ -472,36 +474,6 @@ class Tuner:
         finally:
             bar.close()
         return told
-
-
-class _InterruptHeld:
-    """Ctrl-C (SIGINT) held for the block and noted in ``pending``, for the caller to act on
-    when the block is done. Only in the main thread, where Python takes signals, and not
-    where SIGINT is ignored (a worker of :func:`run_workers`, whose parent stops it)."""
-
-    def __init__(self) -> None:
-        self.pending = False
-        self._previous: Any = None
-
-    def _hold(self, signum: int, frame: Any) -> None:
-        self.pending = True
-
-    def __enter__(self) -> _InterruptHeld:
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.getsignal(signal.SIGINT)
-            if previous is not None and previous is not signal.SIG_IGN:
-                self._previous = signal.signal(signal.SIGINT, self._hold)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        import signal
-
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
 
 
 def _tell_interrupted(study: optuna.Study, asked: Sequence[optuna.trial.Trial]) -> None:
@@ -541,20 +513,37 @@ _VALUES_MEANING = "curvtrack:values"
 _WORKER_STOP: Any = None
 
 
-def _start_worker(stop: Any, parent: int) -> None:
+def _start_worker(stop: Any, abort: Any, parent: int) -> None:
     """A worker leaves Ctrl-C to its parent, which asks it to stop through ``stop``: it
     ends after telling the trials of its batch, so none is left running in the storage and
     no worker prints a traceback of its own. SIGTERM (a scheduler's, sent to every process
     of the job) asks the same of every worker: ended by it at once, a worker left its
     trials running, maybe the journal's lock, and the parent waited for it half a minute.
-    It exits when the parent is gone (killed, it cannot ask): else it would tune on alone."""
+    A SIGTERM once ``abort`` is set is the parent ending the pool (its grace is over, or
+    Ctrl-C came twice): the worker ends at once, where it hung the parent's exit. It exits
+    when the parent is gone (killed, it cannot ask): else it would tune on alone."""
     import signal
 
     from curvtrack.sweep.worker import watch_parent
 
+    def terminate(signum: int, frame: Any) -> None:
+        if abort.is_set():
+            # Ended as by default: an exception here, in its exit's own code, printed a
+            # traceback.
+            signal.signal(signum, signal.SIG_DFL)
+            signal.raise_signal(signum)
+        stop.set()
+
     global _WORKER_STOP
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
+    signal.signal(signal.SIGTERM, terminate)
+    # A worker shows no progress bar, but tqdm makes its lock a multiprocessing one, which
+    # a worker ended by the pool leaves for the resource tracker to report as leaked.
+    import threading
+
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
     watch_parent(parent)
     _WORKER_STOP = stop
 
@@ -577,10 +566,10 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
     tuner.optuna_study()  # create it once, before the race
     study, out, storage = tuner.study, tuner.out, tuner.storage_arg
     ctx = get_context("spawn")
-    stop = ctx.Event()
+    stop, abort = ctx.Event(), ctx.Event()
     with children_ignore_sigint():
-        pool = ctx.Pool(workers, initializer=_start_worker, initargs=(stop, os.getpid()))
-    with pool:
+        pool = ctx.Pool(workers, initializer=_start_worker, initargs=(stop, abort, os.getpid()))
+    with pool, _aborting(abort):
         results = [
             pool.apply_async(_worker, (study, out, storage, share, k))
             for k, share in enumerate(shares)
@@ -595,17 +584,30 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
             return told
         except KeyboardInterrupt:
             # The workers finish the batch in hand and tell it: leaving the pool at once
-            # would stop them with those trials left running in the storage.
+            # would stop them with those trials left running in the storage, maybe in the
+            # middle of a journal's record (cut off, it makes the journal unreadable).
+            # Ctrl-C again (or SIGTERM) meanwhile is held; past the grace the pool ends them.
             stop.set()
             pool.close()
             deadline = time.monotonic() + _WORKER_GRACE_S
-            for r in results:
-                r.wait(max(0.0, deadline - time.monotonic()))
+            with InterruptHeld():
+                for r in results:
+                    r.wait(max(0.0, deadline - time.monotonic()))
             if all(r.ready() for r in results):
                 # The workers end on their own, and the pool's queues and locks are
                 # released in order (stopped at once, they are reported leaked).
                 pool.join()
             raise
+
+
+@contextlib.contextmanager
+def _aborting(abort: Any) -> Iterator[None]:
+    """Set ``abort`` on leaving the block: the pool then ends its workers (its SIGTERM
+    ends a worker only then; before, it is a scheduler's, and asks it to stop)."""
+    try:
+        yield
+    finally:
+        abort.set()
 
 
 #: Seconds the workers of an interrupted tuning get to tell the batch in hand.

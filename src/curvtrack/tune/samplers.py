@@ -38,6 +38,11 @@ _SIMPLE_TYPES: dict[str, tuple[type, ...]] = {
 }
 
 
+#: Options of a sampler that must be positive, which Optuna takes without a check: CMA-ES
+#: from a ``sigma0`` of 0 or less proposed one setting over and over.
+_POSITIVE: dict[str, tuple[str, ...]] = {"cmaes": ("sigma0",)}
+
+
 def _check_options(cls: type, kind: str, options: dict[str, Any]) -> None:
     """Unknown options, and options of a plain type (numbers, flags, names) given a value of
     another, are one-line errors here: Optuna takes some of them without a check and fails
@@ -58,6 +63,8 @@ def _check_options(cls: type, kind: str, options: dict[str, Any]) -> None:
             raise StudyError(
                 f"tune.sampler.{key}: must be {annotation} for {kind}, but got {value!r}"
             )
+        if key in _POSITIVE.get(kind, ()) and isinstance(value, int | float) and not value > 0:
+            raise StudyError(f"tune.sampler.{key}: must be > 0 for {kind}, but got {value!r}")
 
 
 def make_sampler(spec: SamplerSpec) -> optuna.samplers.BaseSampler:

@@ -827,3 +827,61 @@ def test_two_waypoint_rows_are_a_straight_segment(tmp_path: Path) -> None:
     points = read_waypoints_csv(file)
     assert points == [(0.0, 0.0), (3.0, 4.0)]
     assert WaypointsPath(points=points).length == pytest.approx(5.0, rel=1e-12)
+
+
+def _segment_speed_min(h: float, c: tuple[float, ...]) -> float:
+    """The least squared speed of a spline segment over ``[0, h]``, brute force: a dense
+    grid, then the grid's best bracket searched to the rounding (the velocity's
+    components squared, each evaluated by Horner's rule)."""
+    a3, a2, a1, _, b3, b2, b1, _ = c
+
+    def speed2(s: np.ndarray | float) -> Any:
+        vx = (3.0 * a3 * s + 2.0 * a2) * s + a1
+        vy = (3.0 * b3 * s + 2.0 * b2) * s + b1
+        return vx * vx + vy * vy
+
+    s = np.linspace(0.0, h, 4001)
+    j = int(np.argmin(speed2(s)))
+    lo, hi = s[max(j - 1, 0)], s[min(j + 1, len(s) - 1)]
+    for _ in range(200):  # golden section: the squared speed is smooth in the bracket
+        m1, m2 = lo + 0.382 * (hi - lo), hi - 0.382 * (hi - lo)
+        lo, hi = (lo, m2) if speed2(m1) < speed2(m2) else (m1, hi)
+    return float(min(speed2(s).min(), speed2(0.5 * (lo + hi))))
+
+
+def test_a_splines_cusp_is_found_where_its_velocity_vanishes_and_nowhere_else() -> None:
+    """The cusp check of every segment at once against brute force. A segment whose
+    velocity is ``3 (s - 2)(s - 5)`` and ``6 (s - 2)(s - 1)`` stops at ``s = 2``: a cusp if
+    the segment reaches it. Random segments whose least squared speed is far from the
+    threshold (1e-12) are refused exactly when it is below; the segment at fault is named.
+    Quadratic and straight segments (their cubics' leading coefficients zero) included."""
+    from curvtrack.paths.waypoints import _check_speed
+
+    line = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    stops = (1.0, -10.5, 30.0, 0.0, 2.0, -9.0, 12.0, 0.0)
+    with pytest.raises(ValueError, match=r"cusp between points\[1\] and points\[2\]\.$"):
+        _check_speed((0.0, 1.0, 4.0), (line, stops))
+    _check_speed((0.0, 1.0, 2.5), (line, stops))  # 1.5 long, it ends before s = 2
+    rng = random.Random(5)
+    checked = {"refused": 0, "taken": 0}
+    for _ in range(400):
+        h = rng.uniform(0.5, 20.0)
+        c = [rng.uniform(-2.0, 2.0) for _ in range(8)]
+        degree = rng.choice([3, 2, 1])
+        for k in range(3 - degree):  # the highest powers dropped
+            c[k] = c[4 + k] = 0.0
+        if rng.random() < 0.5:  # both components' velocities vanish at one s0 inside
+            s0 = float(rng.randint(1, 9)) * h / 10.0
+            c[2] = -(3.0 * c[0] * s0 + 2.0 * c[1]) * s0
+            c[6] = -(3.0 * c[4] * s0 + 2.0 * c[5]) * s0
+        least = _segment_speed_min(h, tuple(c))
+        if 1e-15 < least < 1e-9:
+            continue  # too near the threshold for the brute force to say
+        if least < 1e-12:
+            with pytest.raises(ValueError, match=r"cusp between points\[0\] and points\[1\]"):
+                _check_speed((0.0, h), (tuple(c),))
+            checked["refused"] += 1
+        else:
+            _check_speed((0.0, h), (tuple(c),))
+            checked["taken"] += 1
+    assert min(checked.values()) > 100, checked

@@ -136,32 +136,81 @@ def _overflow(chords: list[float]) -> str:
 
 
 def _check_speed(knots: tuple[float, ...], coefficients: tuple[_Coefficients, ...]) -> None:
-    """Reject a spline whose speed vanishes: points that double back give a cusp."""
+    """Reject a spline whose speed vanishes: points that double back give a cusp.
+
+    Every segment at once, as arrays (a segment at a time, with numpy's polynomial
+    functions, a spline through 5,000 points took 2 s): the squared speed is a quartic in
+    the segment's parameter, whose minimum over the segment is at an end or where its
+    derivative, a cubic, vanishes; the cubics' roots are the eigenvalues of their
+    companion matrices, as ``numpy.roots`` finds them, all in one call. The speed there is
+    taken from the velocity's components (the quartic expanded, as numpy's functions had
+    it, found cusps in rounding noise)."""
     chords = [b - a for a, b in itertools.pairwise(knots)]
-    for k, (a3, a2, a1, _, b3, b2, b1, _) in enumerate(coefficients):
-        h = chords[k]
+    c = np.asarray(coefficients, dtype=float).reshape(-1, 8)
+    h = np.asarray(chords)
+    with np.errstate(all="ignore"):
+        # The velocity's coefficients, s^2 to s^0, and the squared speed's, s^4 to s^0.
+        p2, p1, p0 = 3.0 * c[:, 0], 2.0 * c[:, 1], c[:, 2]
+        q2, q1, q0 = 3.0 * c[:, 4], 2.0 * c[:, 5], c[:, 6]
+        quartic = np.stack(
+            [
+                p2 * p2 + q2 * q2,
+                2.0 * (p2 * p1 + q2 * q1),
+                p1 * p1 + 2.0 * p2 * p0 + q1 * q1 + 2.0 * q2 * q0,
+                2.0 * (p1 * p0 + q1 * q0),
+                p0 * p0 + q0 * q0,
+            ],
+            axis=1,
+        )
         # An overflow shows as a speed that is not finite, reported below.
-        with np.errstate(all="ignore"):
-            dx, dy = np.array([3.0 * a3, 2.0 * a2, a1]), np.array([3.0 * b3, 2.0 * b2, b1])
-            speed2 = np.polyadd(np.polymul(dx, dx), np.polymul(dy, dy))
-            if not np.isfinite(speed2).all():
-                raise ValueError(_overflow(chords))
-            # The minimum of the squared speed is at an end or where its derivative vanishes.
-            candidates = [0.0, h]
-            derivative = np.polyder(speed2)
-            if np.any(derivative != 0.0):
-                roots = np.roots(np.trim_zeros(derivative, "f"))
-                candidates += [
-                    float(r.real) for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < h
-                ]
-            lowest = min(float(np.polyval(speed2, s)) for s in candidates)
-        if not math.isfinite(lowest):
+        finite = np.isfinite(quartic).all(axis=1)
+        cubic = quartic[:, :4] * np.array([4.0, 3.0, 2.0, 1.0])
+        roots = _real_roots(np.where(finite[:, None], cubic, 0.0))
+        inside = (roots > 0.0) & (roots < h[:, None])
+        candidates = np.concatenate(
+            [np.zeros((len(h), 1)), h[:, None], np.where(inside, roots, 0.0)], axis=1
+        )
+        # The speed from the velocity's components: the quartic expanded cancels near
+        # its minimum, where this is accurate.
+        vx = (p2[:, None] * candidates + p1[:, None]) * candidates + p0[:, None]
+        vy = (q2[:, None] * candidates + q1[:, None]) * candidates + q0[:, None]
+        lowest = (vx * vx + vy * vy).min(axis=1)
+    overflow = ~(finite & np.isfinite(lowest))
+    cusp = ~overflow & (lowest < _MIN_SPEED**2)
+    bad = np.flatnonzero(overflow | cusp)
+    if bad.size:
+        k = int(bad[0])
+        if overflow[k]:
             raise ValueError(_overflow(chords))
-        if lowest < _MIN_SPEED**2:
-            raise ValueError(
-                f"`points` must not double back, but the spline has a cusp between "
-                f"points[{k}] and points[{k + 1}]."
-            )
+        raise ValueError(
+            f"`points` must not double back, but the spline has a cusp between "
+            f"points[{k}] and points[{k + 1}]."
+        )
+
+
+def _real_roots(cubic: np.ndarray) -> np.ndarray:
+    """The real roots of each row's polynomial (coefficients from s^3 down, leading zeros
+    allowed), NaN where a row has fewer: a root whose imaginary part is below 1e-12."""
+    n = len(cubic)
+    roots = np.full((n, 3), np.nan)
+    # Each row's degree, once its leading zeros are dropped (numpy.roots drops them).
+    lead = np.argmax(cubic != 0.0, axis=1)
+    lead[~(cubic != 0.0).any(axis=1)] = 3  # a zero polynomial: no root
+    for degree in (3, 2, 1):
+        rows = np.flatnonzero(lead == 3 - degree)
+        if not rows.size:
+            continue
+        poly = cubic[rows, 3 - degree :]
+        companion = np.zeros((len(rows), degree, degree))
+        companion[:, 0, :] = -poly[:, 1:] / poly[:, :1]
+        companion[:, np.arange(1, degree), np.arange(degree - 1)] = 1.0
+        ok = np.isfinite(companion).all(axis=(1, 2))
+        found = np.full((len(rows), degree), np.nan + 0j)
+        if ok.any():
+            found[ok] = np.linalg.eigvals(companion[ok])
+        real = np.where(np.abs(found.imag) < 1e-12, found.real, np.nan)
+        roots[rows, :degree] = real
+    return roots
 
 
 def read_waypoints_csv(file: str | Path) -> list[tuple[float, float]]:

@@ -707,16 +707,24 @@ def test_the_command_leaves_ctrl_c_at_its_exit_to_the_signals_default(
 ) -> None:
     """After the command's work only the interpreter's exit is left, which joins the
     sweep's threads: Ctrl-C there printed a traceback from inside ``threading``."""
-    import signal
 
     monkeypatch.setattr(sys, "argv", ["curvtrack", "--version"])
+    assert _console_with_ctrl_c_taken() == 0
+    assert capsys.readouterr().out == f"curvtrack {__version__}\n"
+
+
+def _console_with_ctrl_c_taken() -> int:
+    """:func:`console`'s status, run with Python's Ctrl-C handler (a suite run in the
+    background inherits Ctrl-C ignored), which it leaves at the signal's default."""
+    import signal
+
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        assert console() == 0
+        status = console()
         assert signal.getsignal(signal.SIGINT) is signal.SIG_DFL
     finally:
         signal.signal(signal.SIGINT, previous)
-    assert capsys.readouterr().out == f"curvtrack {__version__}\n"
+    return status
 
 
 def test_ctrl_c_again_as_the_command_reports_the_first_is_one_line(
@@ -724,7 +732,6 @@ def test_ctrl_c_again_as_the_command_reports_the_first_is_one_line(
 ) -> None:
     """A second Ctrl-C that came while :func:`main` said "interrupted", or before Ctrl-C's
     default was back, printed a traceback from :func:`console`."""
-    import signal
 
     import curvtrack.cli as cli
 
@@ -733,12 +740,7 @@ def test_ctrl_c_again_as_the_command_reports_the_first_is_one_line(
         raise KeyboardInterrupt  # the second, as the first is reported
 
     monkeypatch.setattr(cli, "main", reporting)
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        assert console() == 130
-        assert signal.getsignal(signal.SIGINT) is signal.SIG_DFL
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    assert _console_with_ctrl_c_taken() == 130
     assert capsys.readouterr().err == "curvtrack: interrupted\n"  # said once
 
 

@@ -583,18 +583,18 @@ def _out_path(text: str) -> Path:
 
 
 def _out_file(text: str) -> Path:
-    """An output file: not empty, not a folder (``Is a directory`` named no option), and
-    no folder above it a file (``File exists`` or ``Not a directory`` named neither)."""
-    path = _out_path(text)
+    """An output file: as :func:`_out_figure`, and not a folder (``Is a directory`` named
+    no option)."""
+    path = _out_figure(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a folder; name a file")
-    _no_file_above(text, path, path.parents, "a file")
     return path
 
 
 def _out_figure(text: str) -> Path:
-    """A figure file: as :func:`_out_file`, but a folder is left to ``check_figure_file``,
-    whose message names a file to give."""
+    """A figure file: not empty, and no folder above it a file (``File exists`` or ``Not
+    a directory`` named no option); a folder is left to ``check_figure_file``, whose
+    message names a file to give."""
     path = _out_path(text)
     _no_file_above(text, path, path.parents, "a file")
     return path

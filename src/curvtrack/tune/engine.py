@@ -489,6 +489,7 @@ def _str_keys(row: Mapping[Any, Any]) -> dict[str, Any]:
     return {str(k): v for k, v in row.items()}
 
 
+@functools.cache
 def run_columns() -> tuple[str, ...]:
     """The columns of a run in ``trials.csv``, after the trial's own (number, path,
     parameters): a sweep's results table's, in its order."""

@@ -1012,6 +1012,19 @@ def _tuning_on_two_workers(python: list[str], study: Path, out: Path) -> subproc
     return process
 
 
+def _stderr_or_kill(process: subprocess.Popen[str], timeout: float) -> str:
+    """The process's stderr once it ends; past ``timeout``, its group killed (a tuning that
+    hangs was left running after the suite) and the test failed."""
+    import signal
+
+    try:
+        return process.communicate(timeout=timeout)[1]
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.communicate()
+        pytest.fail(f"the tuning did not end within {timeout} s")
+
+
 @pytest.mark.parametrize(
     ("signum", "status", "said", "times"),
     [
@@ -1048,7 +1061,7 @@ def test_ctrl_c_on_tuning_workers_ends_cleanly_with_every_trial_told(
     for k in range(times):
         time.sleep(0.05 * k)
         os.killpg(process.pid, getattr(signal, signum))
-    _, err = process.communicate(timeout=120)
+    err = _stderr_or_kill(process, timeout=120)
     assert process.returncode == status
     assert err.splitlines() == [said]
     storage = engine_module.open_storage(None, out)
@@ -1074,7 +1087,7 @@ def test_tuning_workers_past_their_grace_are_ended_not_waited_for_forever(
     )
     process = _tuning_on_two_workers(["-c", code], study, out)
     process.send_signal(signal.SIGINT)  # the parent only: the workers tune on
-    _, err = process.communicate(timeout=60)
+    err = _stderr_or_kill(process, timeout=60)
     # Ended mid-record, a worker leaves the journal to be mended (the message says how).
     assert (process.returncode, err.splitlines()[-1:]) in (
         (130, ["curvtrack: interrupted"]),

@@ -587,17 +587,21 @@ def run_workers(tuner: Tuner, *, trials: int, workers: int, progress: bool) -> i
             # The workers finish the batch in hand and tell it: leaving the pool at once
             # would stop them with those trials left running in the storage, maybe in the
             # middle of a journal's record (cut off, it makes the journal unreadable).
-            # Ctrl-C again (or SIGTERM) meanwhile is held; past the grace the pool ends them.
-            stop.set()
-            pool.close()
-            deadline = time.monotonic() + _WORKER_GRACE_S
+            # Ctrl-C again (or SIGTERM) meanwhile is held, until the pool is ended: one in
+            # the pool's join left it half ended, and its end then waited for good.
             with InterruptHeld():
+                stop.set()
+                pool.close()
+                deadline = time.monotonic() + _WORKER_GRACE_S
                 for r in results:
                     r.wait(max(0.0, deadline - time.monotonic()))
-            if all(r.ready() for r in results):
-                # The workers end on their own, and the pool's queues and locks are
-                # released in order (stopped at once, they are reported leaked).
-                pool.join()
+                if all(r.ready() for r in results):
+                    # The workers end on their own, and the pool's queues and locks are
+                    # released in order (stopped at once, they are reported leaked).
+                    pool.join()
+                else:  # past the grace: the pool ends them
+                    abort.set()
+                    pool.terminate()
             raise
 
 

@@ -443,11 +443,12 @@ def plain_name_problem(name: str) -> str | None:
         return f"must be printable (no control characters), but got {name!r}"
     if name != name.strip():
         return f"must not start or end with white space, but got {name!r}"
-    if len(name.encode("utf-8", "surrogatepass")) > MAX_NAME_BYTES:
+    size = len(name.encode("utf-8", "surrogatepass"))
+    if size > MAX_NAME_BYTES:
         # The file system's limit is 255 bytes a name, with ``best_`` and ``.yaml`` to come.
         return (
             f"must be at most {MAX_NAME_BYTES} bytes long (it names folders and files), but "
-            f"got {len(name.encode('utf-8', 'surrogatepass'))} bytes, starting {name[:20]!r}"
+            f"got {size} bytes, starting {name[:20]!r}"
         )
     return None
 

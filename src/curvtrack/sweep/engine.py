@@ -37,7 +37,7 @@ from curvtrack.config import require_file_path
 from curvtrack.sweep.designs import WorkerLost
 from curvtrack.sweep.lanes import Lane, LaneRunner, lanes_of
 from curvtrack.sweep.store import ResultsStore, column_array, table_frame
-from curvtrack.sweep.study import METRICS, Expansion, QuickRuns, Study, load_study
+from curvtrack.sweep.study import METRICS, RUN_COLUMNS, Expansion, QuickRuns, Study, load_study
 from curvtrack.sweep.worker import (
     ENGINES,
     cached_fast_setup,
@@ -232,17 +232,7 @@ def _assemble(
         elif values.type != kind:
             values = values.cast(kind)
         found[name] = pc.fill_null(values, "") if name in _TEXT and values.null_count else values
-    ordered = [
-        "run_id",
-        "path",
-        *study.parameter_names,
-        "status",
-        "error",
-        "engine",
-        *METRICS,
-        "wall_time_s",
-        "config",
-    ]
+    ordered = ["run_id", "path", *study.parameter_names, *RUN_COLUMNS]
     merged = {**columns, **found}
     names = ordered + [c for c in merged if c not in ordered]
     return pa.table({name: merged[name] for name in names})

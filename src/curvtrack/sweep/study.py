@@ -59,7 +59,16 @@ from curvtrack.sweep.designs import (
     unknown_keys,
 )
 
-__all__ = ["METRICS", "Expansion", "QuickRuns", "RunSpec", "Study", "load_study", "run_id_of"]
+__all__ = [
+    "METRICS",
+    "RUN_COLUMNS",
+    "Expansion",
+    "QuickRuns",
+    "RunSpec",
+    "Study",
+    "load_study",
+    "run_id_of",
+]
 
 #: The summary metrics of a track run, as the results table has them.
 METRICS = (
@@ -75,6 +84,10 @@ METRICS = (
     "coverage",
     "termination",
 )
+
+#: A run's columns of a results table after its ``run_id``, path and parameters, in order:
+#: a sweep's table and a tuning's ``trials.csv`` alike.
+RUN_COLUMNS = ("status", "error", "engine", *METRICS, "wall_time_s", "config")
 
 _TOP_KEYS = ("name", "base", "design", "parameters", "paths", "metric", "direction", "tune")
 

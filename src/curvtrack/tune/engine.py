@@ -493,10 +493,10 @@ def _str_keys(row: Mapping[Any, Any]) -> dict[str, Any]:
 def run_columns() -> tuple[str, ...]:
     """The columns of a run in ``trials.csv``, after the trial's own (number, path,
     parameters): a sweep's results table's, in its order."""
-    from curvtrack.sweep.study import METRICS
+    from curvtrack.sweep.study import RUN_COLUMNS
 
     lengths = ("path_length", "reachable_length", "traversed_length")
-    return ("run_id", "status", "error", "engine", *METRICS, "wall_time_s", "config", *lengths)
+    return ("run_id", *RUN_COLUMNS, *lengths)
 
 
 def _metrics_only(row: Mapping[str, Any]) -> dict[str, Any]:

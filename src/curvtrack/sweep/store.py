@@ -19,7 +19,7 @@ import re
 import time
 import uuid
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -325,13 +325,18 @@ class ResultsStore:
             meta[_STORED_KEY] = json.dumps(["run_id", *(c for c in stored if c != "run_id")])
         writes = [pool.submit(self._write_csv, table)] if by_arrow else []
         writes.append(pool.submit(self._write_parquet, table.replace_schema_metadata(meta)))
-        if manifest is not None:
-            self.write_manifest(manifest())
-        if not by_arrow:
-            # pyarrow would write these columns otherwise than pandas does (booleans as
-            # ``true``, nested values).
-            frame = table_frame(table)
-            atomic_write(self.out / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
+        try:
+            if manifest is not None:
+                self.write_manifest(manifest())
+            if not by_arrow:
+                # pyarrow would write these columns otherwise than pandas does (booleans as
+                # ``true``, nested values).
+                frame = table_frame(table)
+                atomic_write(self.out / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
+        finally:
+            # Every write ends before this returns or raises: one that failed was reported
+            # while another still wrote, its temporary left beside the table.
+            wait(writes)
         for write in writes:
             write.result()
         if stored:
